@@ -1,0 +1,64 @@
+cmake_minimum_required(VERSION 3.25)
+project(semmap VERSION 0.1.0 LANGUAGES CXX)
+
+# semmap: semantic mapping server for mobile robots in cities.
+# One library target per folder (see docs/DESIGN.md): semmap::pipeline, semmap::drivers,
+# semmap::mapstore, semmap::api; executables in server/; tests and benchmarks in the same tree.
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(SEMMAP_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(SEMMAP_BUILD_BENCH "Build the Google Benchmark suites" ON)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+endif()
+
+find_package(Threads REQUIRED)
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d ximgproc)
+find_package(octomap REQUIRED)
+find_package(SQLite3 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+pkg_check_modules(GEOGRAPHICLIB REQUIRED IMPORTED_TARGET geographiclib)
+find_path(LIBSVM_INCLUDE_DIR svm.h PATH_SUFFIXES libsvm REQUIRED)
+find_library(LIBSVM_LIBRARY svm REQUIRED)
+add_library(semmap_libsvm INTERFACE)
+target_include_directories(semmap_libsvm SYSTEM INTERFACE ${LIBSVM_INCLUDE_DIR})
+target_link_libraries(semmap_libsvm INTERFACE ${LIBSVM_LIBRARY})
+add_library(semmap_octomap INTERFACE)
+target_include_directories(semmap_octomap SYSTEM INTERFACE ${OCTOMAP_INCLUDE_DIRS})
+target_link_libraries(semmap_octomap INTERFACE ${OCTOMAP_LIBRARIES})
+# PCL is heavy: only drivers/pointcloud_io.cpp includes it (see drivers/CMakeLists.txt).
+find_package(PCL 1.10 REQUIRED COMPONENTS common io)
+
+# Warnings for our code only (dependencies come in as SYSTEM includes).
+add_library(semmap_warnings INTERFACE)
+target_compile_options(semmap_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-deprecated-enum-enum-conversion)
+
+add_subdirectory(pipeline)
+# Enable each folder once it has sources:
+# add_subdirectory(drivers)
+# add_subdirectory(mapstore)
+# add_subdirectory(api)
+add_subdirectory(server)
+
+if(SEMMAP_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  enable_testing()
+  include(GoogleTest)
+  add_subdirectory(tests)
+endif()
+if(SEMMAP_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,11 @@
+# semmap::api — HTTP routes, validation, JSON codecs, error mapping, viewer static files.
+add_library(semmap_api STATIC)
+add_library(semmap::api ALIAS semmap_api)
+target_include_directories(semmap_api PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(semmap_api
+  PUBLIC semmap::mapstore semmap::pipeline PkgConfig::HTTPLIB nlohmann_json::nlohmann_json
+  PRIVATE Threads::Threads semmap_warnings)
+target_compile_definitions(semmap_api PRIVATE SEMMAP_WEB_DIR="${PROJECT_SOURCE_DIR}/web")
+
+target_sources(semmap_api PRIVATE
+)

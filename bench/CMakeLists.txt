@@ -1,0 +1,9 @@
+# Google Benchmark suites and end-to-end timing. Run: build/bench/<name> (see README, "Measured").
+# semmap_add_bench(<name> SOURCES <files...> LIBS <targets...>)
+function(semmap_add_bench name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
+  target_link_libraries(${name} PRIVATE benchmark::benchmark ${ARG_LIBS} semmap_warnings)
+  target_compile_definitions(${name} PRIVATE SEMMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endfunction()

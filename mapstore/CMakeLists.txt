@@ -1,0 +1,10 @@
+# semmap::mapstore — the semantic map: voxels, tiles, fusion, SQLite persistence, queries, export.
+add_library(semmap_mapstore STATIC)
+add_library(semmap::mapstore ALIAS semmap_mapstore)
+target_include_directories(semmap_mapstore PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(semmap_mapstore
+  PUBLIC semmap::pipeline semmap_octomap
+  PRIVATE SQLite::SQLite3 PkgConfig::GEOGRAPHICLIB opencv_imgcodecs Threads::Threads semmap_warnings)
+
+target_sources(semmap_mapstore PRIVATE
+)

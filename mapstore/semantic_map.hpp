@@ -1,0 +1,135 @@
+#pragma once
+// The persistent semantic map: labelled scans fused into georeferenced SemanticOcTree tiles,
+// stored in one SQLite file, queried by planners and people.
+//
+// Thread model: one writer (integrate / endRun / removeRun) and any number of concurrent
+// readers (queries). Readers always see committed state.
+//
+// NOTE for implementers: this is the public surface the CLI and the HTTP API use. Internals
+// (tiles, LRU, store) live in their own headers/files under mapstore/.
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "pipeline/class_set.hpp"
+#include "pipeline/frame.hpp"
+#include "pipeline/geo.hpp"
+#include "pipeline/labelled_scan.hpp"
+
+namespace semmap {
+
+struct MapOptions {
+  GeoPoint origin;               // geodetic origin of the ENU world frame (fixed at creation)
+  double resolution_m = 0.1;     // voxel edge length
+  double tile_size_m = 64.0;     // square tiles in x/y
+  std::size_t memory_budget_bytes = 512u << 20;  // LRU budget for loaded tiles
+  std::string model_id;          // which model labels go in (provenance)
+};
+
+struct IntegrateOptions {
+  bool ray_cast_free_space = false;  // clear voxels along each ray (slower; lets movers fade)
+  double max_range_m = 60.0;         // ignore returns further than this
+};
+
+struct RunInfo {
+  std::int64_t id = 0;
+  std::string source;
+  std::string model;
+  std::string started_utc;
+  std::int64_t frames = 0;
+};
+
+struct MapInfo {
+  GeoPoint origin;
+  double resolution_m = 0;
+  double tile_size_m = 0;
+  Eigen::AlignedBox3d bounds_enu;  // empty when the map is empty
+  std::vector<std::pair<std::string, std::int64_t>> class_voxel_counts;
+  std::int64_t voxels = 0;
+  std::int64_t tiles = 0;
+  std::int64_t frames = 0;
+  std::vector<RunInfo> runs;
+  std::string model_id;
+  int schema_version = 0;
+};
+
+struct VoxelHit {
+  Eigen::Vector3d enu;   // voxel centre [m]
+  GeoPoint wgs84;
+  ClassId cls;
+  float confidence = 0;  // fused posterior of cls in [0,1]
+  std::uint32_t observations = 0;
+  double distance_m = 0;  // from the query point (0 for box queries)
+};
+
+struct NearestQuery {
+  Eigen::Vector3d at_enu = Eigen::Vector3d::Zero();
+  ClassId cls;   // a leaf or an inner node (wall = any wall leaf)
+  int k = 1;     // 1..1000
+  double max_distance_m = 50.0;
+  double min_confidence = 0.0;
+};
+
+struct BoxQuery {
+  Eigen::AlignedBox3d box_enu;
+  std::optional<ClassId> cls;
+  double min_confidence = 0.0;
+  std::size_t limit = 10000;  // paging: at most this many hits
+  std::size_t offset = 0;
+};
+
+struct PlaceDescription {
+  std::string text;  // "Pavement and Brick wall and Vehicle"
+  std::vector<std::pair<ClassId, double>> fractions;  // by descending fraction
+  std::int64_t voxels = 0;
+};
+
+struct CostmapRequest {
+  Eigen::AlignedBox2d box_enu;  // x/y extent
+  double resolution_m = 0.5;
+  std::vector<std::pair<ClassId, std::uint8_t>> class_costs;  // 0 free .. 254 lethal
+  std::uint8_t unknown_cost = 255;  // ROS "unknown"
+};
+
+struct Costmap {
+  int width = 0, height = 0;          // cells; row 0 is the *south* edge (ROS convention)
+  double resolution_m = 0;
+  Eigen::Vector2d origin_enu;         // south-west corner
+  std::vector<std::uint8_t> cells;    // width*height
+};
+
+class SemanticMap {
+ public:
+  /// Opens or creates the map file. Creating needs options.origin; opening an existing map
+  /// ignores origin/resolution in `options` (they are stored). Throws Error.
+  static std::unique_ptr<SemanticMap> open(const std::string& path, const MapOptions& options,
+                                           const ClassSet& classes = ClassSet::defaultSet());
+  virtual ~SemanticMap() = default;
+
+  // ---- writing (single writer) ----
+  virtual std::int64_t beginRun(const std::string& source, const std::string& model) = 0;
+  /// Fuses one labelled scan; commits it in one transaction before returning. Returns false
+  /// (and does nothing) when this run already holds a frame with this stamp (resume).
+  virtual bool integrate(std::int64_t run_id, const LabelledScan& scan, const Pose& pose,
+                         const IntegrateOptions& options = {}) = 0;
+  virtual void removeRun(std::int64_t run_id) = 0;
+
+  // ---- reading (any thread) ----
+  virtual MapInfo info() const = 0;
+  virtual const ClassSet& classes() const = 0;
+  virtual std::vector<VoxelHit> nearest(const NearestQuery& q) const = 0;
+  virtual std::vector<VoxelHit> box(const BoxQuery& q) const = 0;
+  virtual PlaceDescription describe(const Eigen::Vector3d& at_enu, double radius_m) const = 0;
+  virtual Costmap costmap(const CostmapRequest& request) const = 0;
+
+  // ---- georeferencing ----
+  virtual Eigen::Vector3d toEnu(const GeoPoint& p) const = 0;
+  virtual GeoPoint toWgs84(const Eigen::Vector3d& enu) const = 0;
+
+  // ---- export (see mapstore/export.hpp for formats) ----
+};
+
+}  // namespace semmap

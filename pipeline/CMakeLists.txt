@@ -1,0 +1,26 @@
+# semmap::pipeline — perception types and algorithms, training, metrics. Pure: no files,
+# sockets, SQL or logging. Helpers: add your files to your own block only.
+add_library(semmap_pipeline STATIC)
+add_library(semmap::pipeline ALIAS semmap_pipeline)
+target_include_directories(semmap_pipeline PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(semmap_pipeline
+  PUBLIC Eigen3::Eigen opencv_core opencv_imgproc
+  PRIVATE opencv_ximgproc opencv_features2d semmap_libsvm Threads::Threads semmap_warnings)
+
+# core types
+target_sources(semmap_pipeline PRIVATE
+  class_set.cpp
+  camera.cpp
+)
+
+# perception front: planes, projection, features, segmentation + vote, labeller
+target_sources(semmap_pipeline PRIVATE
+)
+
+# learning: ground split, SVM bank, Platt, model file, training, metrics
+target_sources(semmap_pipeline PRIVATE
+)
+
+# calibration: camera-lidar target calibration and drift check
+target_sources(semmap_pipeline PRIVATE
+)

@@ -1,0 +1,52 @@
+#pragma once
+// Per-point feature vectors (Sec. 5, Table 2) and the feature sets of Table 3.
+//
+// Every point gets the *full* feature record below; a feature set is a choice of columns.
+// Keeping one layout lets one extraction serve every feature set, and lets the model file
+// name its feature set instead of storing column lists.
+#include <Eigen/Core>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace semmap {
+
+/// Columns of the full feature record.
+namespace feature_col {
+inline constexpr int kNormalCos = 0;    // |n · z| of the point's plane patch (Sec. 5.2)
+inline constexpr int kPlaneFit = 1;     // smallest / largest singular value² of the patch fit
+inline constexpr int kPatchSize = 2;    // largest × 2nd singular value / points, thresholded
+inline constexpr int kHeight = 3;       // height above the ground plane [m], thresholded
+inline constexpr int kImageX = 4;       // u / width  ∈ [0,1]
+inline constexpr int kImageY = 5;       // v / height ∈ [0,1]
+inline constexpr int kHueHist = 6;      // 15 bins, normalised to sum 1 (15×15 px window)
+inline constexpr int kSatHist = 21;     // 15 bins, normalised to sum 1
+inline constexpr int kHueStd = 36;      // standard deviation of hue in the window, [0,1] scale
+inline constexpr int kSatStd = 37;      // standard deviation of saturation, [0,1] scale
+inline constexpr int kDescriptor = 38;  // texture descriptor, kDescriptorDims values
+inline constexpr int kDescriptorDims = 32;
+inline constexpr int kFullDims = kDescriptor + kDescriptorDims;
+inline constexpr int kBins = 15;
+}  // namespace feature_col
+
+enum class FeatureSetKind { kMinimal, kIcra07, kExtGeom, kExtGeomTexture };
+
+/// A feature set of Table 3: minimal (33 dims), icra07 (35), extgeom (36),
+/// extgeom-texture (36 + descriptor).
+struct FeatureSpec {
+  FeatureSetKind kind = FeatureSetKind::kExtGeom;
+
+  static std::optional<FeatureSpec> fromName(const std::string& name);
+  std::string name() const;
+  /// Columns of the full record that this set uses, in order.
+  std::vector<int> columns() const;
+  int dims() const { return static_cast<int>(columns().size()); }
+  bool needsDescriptor() const { return kind == FeatureSetKind::kExtGeomTexture; }
+  /// Columns that need the image (appearance + image position).
+  static bool isAppearanceColumn(int col) { return col >= feature_col::kImageX; }
+};
+
+/// Row-major N × kFullDims.
+using FeatureMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+
+}  // namespace semmap

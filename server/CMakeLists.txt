@@ -1,0 +1,28 @@
+# Executables: `semmap` (CLI, one binary with subcommands) and `semmapd` (daemon).
+# Subcommands register themselves from their own cmd_*.cpp; each block below belongs to one area.
+add_library(semmap_cli_core STATIC cli.cpp)
+target_include_directories(semmap_cli_core PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(semmap_cli_core PUBLIC semmap::pipeline PRIVATE semmap_warnings)
+
+add_executable(semmap main.cpp)
+target_link_libraries(semmap PRIVATE semmap_cli_core semmap_warnings)
+
+# drivers commands: inspect, render, record
+target_sources(semmap PRIVATE
+)
+
+# pipeline commands: train, eval, label
+target_sources(semmap PRIVATE
+)
+
+# map commands: ingest, query, export, map-info
+target_sources(semmap PRIVATE
+)
+
+# server: serve (semmapd)
+target_sources(semmap PRIVATE
+)
+
+# calibration: calibrate
+target_sources(semmap PRIVATE
+)

@@ -1,0 +1,96 @@
+#pragma once
+// The `semmap` command line: one binary, subcommands registered from their own files.
+//
+// A subcommand file defines `int runX(const std::vector<std::string>& args)` and registers it:
+//   static const semmap::cli::Registrar kReg{{"inspect", "Show what a dataset holds", runInspect}};
+// Exit codes: 0 success, 1 runtime failure (semmap::Error), 2 usage error.
+#include <cstddef>
+#include <functional>
+#include <map>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace semmap::cli {
+
+struct Command {
+  std::string name;
+  std::string summary;
+  std::function<int(const std::vector<std::string>&)> run;
+};
+
+/// All registered commands, by name.
+std::map<std::string, Command>& commands();
+
+struct Registrar {
+  explicit Registrar(Command c) { commands()[c.name] = std::move(c); }
+};
+
+/// A mistake in the command line (unknown flag, missing value, bad number): exit code 2.
+class UsageError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Small declarative flag parser that writes --help from what it was told.
+class ArgParser {
+ public:
+  ArgParser(std::string command, std::string description);
+
+  /// A positional argument, in order of declaration.
+  ArgParser& positional(const std::string& name, const std::string& help, bool required = true);
+  /// `--name VALUE`. `default_value` shown in help and returned by get() when absent.
+  ArgParser& option(const std::string& name, const std::string& value_name, const std::string& help,
+                    std::optional<std::string> default_value = std::nullopt);
+  /// `--name` with no value.
+  ArgParser& flag(const std::string& name, const std::string& help);
+  /// Free text appended to --help (examples, notes).
+  ArgParser& epilog(const std::string& text);
+
+  /// Parses; returns false when --help was asked for (help already printed to stdout).
+  /// Throws UsageError on unknown flags, missing values or missing positionals.
+  bool parse(const std::vector<std::string>& args);
+
+  std::string help() const;
+  bool has(const std::string& name) const;
+  /// Value of an option or positional; throws UsageError when absent without default.
+  std::string get(const std::string& name) const;
+  std::optional<std::string> maybe(const std::string& name) const;
+  long long getInt(const std::string& name) const;
+  double getDouble(const std::string& name) const;
+  /// Comma-separated doubles, e.g. "--at 1.5,2,0"; `min_count`..`max_count` values.
+  std::vector<double> getDoubles(const std::string& name, std::size_t min_count, std::size_t max_count) const;
+
+ private:
+  struct Spec {
+    std::string name, value_name, help;
+    std::optional<std::string> default_value;
+    bool is_flag = false, is_positional = false, required = false;
+  };
+  std::string command_, description_, epilog_;
+  std::vector<Spec> specs_;
+  std::map<std::string, std::string> values_;
+  const Spec* findSpec(const std::string& name) const;
+};
+
+/// Progress on stderr for long work: a bar redrawn in place on a terminal, a line every 10 %
+/// otherwise (logs, CI). Thread-compatible (one owner).
+class Progress {
+ public:
+  Progress(std::string label, std::size_t total);
+  ~Progress();
+  void tick(std::size_t n = 1);
+  void set(std::size_t done);
+  void finish();
+
+ private:
+  std::string label_;
+  std::size_t total_, done_ = 0;
+  int last_decile_ = -1;
+  bool tty_, finished_ = false;
+  double start_s_;
+  void draw();
+};
+
+}  // namespace semmap::cli

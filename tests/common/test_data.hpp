@@ -1,0 +1,28 @@
+#pragma once
+// Where tests find their data: tiny fixtures checked in under tests/data/, and the real public
+// datasets in ../shared/data (override with $SEMMAP_SHARED_DATA).
+#include <gtest/gtest.h>
+
+#include <optional>
+#include <string>
+
+namespace semmap::test {
+
+/// The repository root (for tests/data, models/, data/).
+std::string sourceDir();
+/// tests/data/<relative>.
+std::string fixture(const std::string& relative);
+/// ../shared/data/<relative> when it exists, std::nullopt otherwise.
+std::optional<std::string> sharedData(const std::string& relative = "");
+/// A fresh empty temporary directory, removed by the OS eventually (under $TMPDIR).
+std::string tempDir(const std::string& tag);
+
+}  // namespace semmap::test
+
+/// Skips the current test with a clear message when ../shared/data/<rel> is missing;
+/// otherwise declares `const std::string var` holding its path.
+#define SEMMAP_SHARED_OR_SKIP(var, rel)                                                       \
+  const auto var##_opt = ::semmap::test::sharedData(rel);                                     \
+  if (!var##_opt) GTEST_SKIP() << "shared dataset '" << (rel) << "' not found (expected in "  \
+                               << "../shared/data or $SEMMAP_SHARED_DATA); skipping real-data test"; \
+  const std::string var = *var##_opt
