@@ -8,7 +8,8 @@ target_compile_definitions(semmap_test_common PRIVATE
   SEMMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   SEMMAP_DEFAULT_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data")
 
-# semmap_add_test_suite(<name> SOURCES <files...> LIBS <targets...>)
+# semmap_add_test_suite(<name> [SOURCES <files...>] LIBS <targets...>); more sources may be
+# added afterwards with target_sources(<name> PRIVATE ...).
 function(semmap_add_test_suite name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
@@ -18,3 +19,8 @@ function(semmap_add_test_suite name)
 endfunction()
 
 add_subdirectory(pipeline)
+# Enable each once it has sources:
+# add_subdirectory(drivers)
+# add_subdirectory(mapstore)
+# add_subdirectory(api)
+# add_subdirectory(server)

@@ -1,0 +1,3 @@
+semmap_add_test_suite(semmap_mapstore_tests LIBS semmap::mapstore)
+target_sources(semmap_mapstore_tests PRIVATE
+)
