@@ -1,4 +1,17 @@
-# End-to-end tests of the executables (semmap CLI, semmapd).
-semmap_add_test_suite(semmap_server_tests LIBS semmap::mapstore)
+# End-to-end tests of the executables (semmap CLI, semmapd) and cross-module regressions.
+# Tests find the executables through $SEMMAP_BUILD_DIR (set by ctest) as
+# $SEMMAP_BUILD_DIR/server/semmap and .../server/semmapd.
+semmap_add_test_suite(semmap_server_tests LIBS semmap::mapstore semmap::drivers semmap::pipeline)
+add_dependencies(semmap_server_tests semmap)
+
+# learning: eval regression on a recorded log against a committed baseline
+target_sources(semmap_server_tests PRIVATE
+)
+
+# map store: SIGKILL crash test of ingest, CLI query/export
+target_sources(semmap_server_tests PRIVATE
+)
+
+# server: semmapd end-to-end (live source, queries, SIGTERM, reopen)
 target_sources(semmap_server_tests PRIVATE
 )
