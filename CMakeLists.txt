@@ -47,9 +47,9 @@ target_compile_options(semmap_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-d
 
 add_subdirectory(pipeline)
 # Enable each folder once it has sources:
-# add_subdirectory(drivers)
-# add_subdirectory(mapstore)
-# add_subdirectory(api)
+add_subdirectory(drivers)
+add_subdirectory(mapstore)
+add_subdirectory(api)
 add_subdirectory(server)
 
 if(SEMMAP_BUILD_TESTS)

@@ -4,8 +4,21 @@ add_library(semmap::api ALIAS semmap_api)
 target_include_directories(semmap_api PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(semmap_api
   PUBLIC semmap::mapstore semmap::pipeline PkgConfig::HTTPLIB nlohmann_json::nlohmann_json
-  PRIVATE Threads::Threads semmap_warnings)
-target_compile_definitions(semmap_api PRIVATE SEMMAP_WEB_DIR="${PROJECT_SOURCE_DIR}/web")
+  PRIVATE opencv_imgcodecs Threads::Threads semmap_warnings)
+target_compile_definitions(semmap_api PRIVATE SEMMAP_WEB_DIR="${PROJECT_SOURCE_DIR}/web"
+                                              SEMMAP_VERSION="${PROJECT_VERSION}")
 
 target_sources(semmap_api PRIVATE
+  auth.cpp
+  base64.cpp
+  costmap_codec.cpp
+  endpoints.cpp
+  errors.cpp
+  frame_codec.cpp
+  guarded_server.cpp
+  json_codec.cpp
+  metrics.cpp
+  query.cpp
+  request_head.cpp
+  server.cpp
 )

@@ -7,3 +7,6 @@ function(semmap_add_bench name)
   target_link_libraries(${name} PRIVATE benchmark::benchmark ${ARG_LIBS} semmap_warnings)
   target_compile_definitions(${name} PRIVATE SEMMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endfunction()
+
+# perception front: Labeller::label and its stages on a real KITTI raw frame
+semmap_add_bench(semmap_labeller_bench SOURCES labeller_bench.cpp LIBS semmap::pipeline semmap::drivers)

@@ -32,6 +32,8 @@ struct SourceInfo {
   std::string calibration_summary;        // one line, e.g. "fx=721.5 ... |t|=0.27 m"
   /// The true lidar→camera extrinsic, for sources that know it (synthetic scenes).
   std::optional<Eigen::Isometry3d> true_T_camera_lidar;
+  /// For semmap logs: the format and path of the source that was recorded; empty otherwise.
+  std::string recorded_format, recorded_path;
 };
 
 struct OpenOptions {
@@ -41,6 +43,11 @@ struct OpenOptions {
   std::optional<GeoPoint> origin;
   /// Extrinsic file (semmap's own format, see drivers/extrinsic.hpp) overriding the source's.
   std::optional<std::string> extrinsic_file;
+  /// An OXTS folder (`.../DATE_drive_NNNN_sync/oxts`) that georeferences an odometry /
+  /// SemanticKITTI sequence: OXTS frame i is odometry frame i (KITTI seq 00 = 2011_10_03 drive
+  /// 0027). Its IMU→Velodyne calibration (calib_imu_to_velo.txt) is looked up in calib_dir, then
+  /// in the date folder above the drive folder. Ignored by formats that are georeferenced already.
+  std::optional<std::string> oxts_dir;
 };
 
 class FrameSource {
@@ -51,9 +58,26 @@ class FrameSource {
   /// Frame at 0-based position i (precondition i < size(); throws Error kNotFound otherwise).
   /// Thread-safe for concurrent calls with different or equal i.
   virtual Frame frame(std::size_t i) const = 0;
+  /// The pose of frame i without loading its image or scan (same value as frame(i).pose).
+  /// Sources override this when they can answer cheaply; the default loads the frame.
+  virtual std::optional<Pose> pose(std::size_t i) const { return frame(i).pose; }
 };
 
 /// Detects the format of `path` and opens it. Throws Error (kNotFound, kUnsupported, kCorrupt).
+///
+/// Detection (first match wins; docs/datasets.md has the layouts):
+///   `sim:street...` / `sim:target...`            synthetic scenes (drivers/sim/)
+///   a file starting with the semmap log magic    semmap-log (docs/log-format.md)
+///   `*.pcd` / `*.ply` file, or a folder of them  pointcloud (+ same-stem .png, *.calib)
+///   folder with image_02/data or velodyne_points/data           kitti-raw drive
+///   folder with calib/ and image_2/ or velodyne/ (or training/) kitti-object
+///   folder with gt_label/ and sequences/                        label-images (KITTI seq 15 style)
+///   folder with calib.txt and velodyne/ or image_2/, or sequences/NN/   semantic-kitti / odometry
+///   folder with CamVid/ or {train,val,test} + *annot             camvid
 std::unique_ptr<FrameSource> openSource(const std::string& path, const OpenOptions& options = {});
+
+/// Only the detection step of openSource: the format name it would use ("kitti-raw", ...), or
+/// an empty string when nothing matches. Does not validate the dataset.
+std::string detectFormat(const std::string& path);
 
 }  // namespace semmap

@@ -7,4 +7,14 @@ target_link_libraries(semmap_mapstore
   PRIVATE SQLite::SQLite3 PkgConfig::GEOGRAPHICLIB opencv_imgcodecs Threads::Threads semmap_warnings)
 
 target_sources(semmap_mapstore PRIVATE
+  fusion.cpp
+  semantic_octree.cpp
+  georef.cpp
+  voxel_grid.cpp
+  frame_voxels.cpp
+  kd_tree.cpp
+  sqlite.cpp
+  store.cpp
+  tile.cpp
+  semantic_map.cpp
 )

@@ -2,11 +2,17 @@
 // The persistent semantic map: labelled scans fused into georeferenced SemanticOcTree tiles,
 // stored in one SQLite file, queried by planners and people.
 //
-// Thread model: one writer (integrate / endRun / removeRun) and any number of concurrent
-// readers (queries). Readers always see committed state.
+// Thread model: one writer thread (beginRun / integrate / removeRun / flush) and any number of
+// concurrent reader threads (queries, info, export). Readers always see committed state: a
+// frame becomes visible to queries only after its transaction committed, and each query sees
+// either all or none of a frame. docs/map.md describes the design (tiles, LRU, store, locks).
 //
-// NOTE for implementers: this is the public surface the CLI and the HTTP API use. Internals
-// (tiles, LRU, store) live in their own headers/files under mapstore/.
+// Processes: a map file may be read by other processes while one process writes; a map opened
+// in a process sees the frames committed before it was opened (and its own).
+//
+// This is the public surface the CLI and the HTTP API use. Internals (tiles, LRU, store) live
+// in their own headers/files under mapstore/.
+#include <functional>
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <memory>
@@ -14,6 +20,8 @@
 #include <string>
 #include <vector>
 
+#include "mapstore/fusion.hpp"
+#include "mapstore/voxel_grid.hpp"
 #include "pipeline/class_set.hpp"
 #include "pipeline/frame.hpp"
 #include "pipeline/geo.hpp"
@@ -27,11 +35,23 @@ struct MapOptions {
   double tile_size_m = 64.0;     // square tiles in x/y
   std::size_t memory_budget_bytes = 512u << 20;  // LRU budget for loaded tiles
   std::string model_id;          // which model labels go in (provenance)
+  /// How class observations are fused (fixed at creation; docs/map.md has the comparison).
+  FusionParams fusion;
+  /// Materialised tiles are written back every this many frames (and on flush / close);
+  /// frames are always committed one by one, so this only trades replay time against I/O.
+  std::size_t flush_every_frames = 50;
+  /// When false, open() never creates a map (a missing or empty file is an Error): readers
+  /// such as `semmap query` set it so that a typo does not create a map at the origin.
+  bool create_if_missing = true;
+
+  /// Names the offending field in *why when invalid.
+  bool isValid(std::string* why = nullptr) const;
 };
 
 struct IntegrateOptions {
   bool ray_cast_free_space = false;  // clear voxels along each ray (slower; lets movers fade)
   double max_range_m = 60.0;         // ignore returns further than this
+  double min_range_m = 0.5;          // ignore returns closer than this (the vehicle itself)
 };
 
 struct RunInfo {
@@ -81,6 +101,11 @@ struct BoxQuery {
   std::size_t offset = 0;
 };
 
+struct DescribeOptions {
+  double min_fraction = 0.1;  // a class is named when at least this fraction of the voxels has it
+  std::size_t max_classes = 4;  // at most this many classes in the text
+};
+
 struct PlaceDescription {
   std::string text;  // "Pavement and Brick wall and Vehicle"
   std::vector<std::pair<ClassId, double>> fractions;  // by descending fraction
@@ -92,6 +117,11 @@ struct CostmapRequest {
   double resolution_m = 0.5;
   std::vector<std::pair<ClassId, std::uint8_t>> class_costs;  // 0 free .. 254 lethal
   std::uint8_t unknown_cost = 255;  // ROS "unknown"
+  /// Cost of labelled voxels whose class no entry of class_costs covers (an observed thing of
+  /// no stated cost is treated as an obstacle).
+  std::uint8_t unlisted_cost = 254;
+  /// Only voxels with centre z in [first, second] (ENU metres) count; all heights when empty.
+  std::optional<std::pair<double, double>> z_range_m;
 };
 
 struct Costmap {
@@ -99,6 +129,14 @@ struct Costmap {
   double resolution_m = 0;
   Eigen::Vector2d origin_enu;         // south-west corner
   std::vector<std::uint8_t> cells;    // width*height
+};
+
+/// One labelled, occupied voxel with its full fused belief (export, read-back).
+struct MapVoxel {
+  VoxelIndex index = VoxelIndex::Zero();     // global voxel index (VoxelGrid)
+  Eigen::Vector3d enu = Eigen::Vector3d::Zero();  // centre [m]
+  ClassBelief belief;
+  float occupancy = 0;  // probability
 };
 
 class SemanticMap {
@@ -110,26 +148,46 @@ class SemanticMap {
   virtual ~SemanticMap() = default;
 
   // ---- writing (single writer) ----
+  /// The run for this source and model: an existing one (so an interrupted ingest resumes
+  /// into it) or a new one. Returns its id.
   virtual std::int64_t beginRun(const std::string& source, const std::string& model) = 0;
   /// Fuses one labelled scan; commits it in one transaction before returning. Returns false
   /// (and does nothing) when this run already holds a frame with this stamp (resume).
   virtual bool integrate(std::int64_t run_id, const LabelledScan& scan, const Pose& pose,
                          const IntegrateOptions& options = {}) = 0;
+  /// Deletes the run's frames and rebuilds every tile they touched from the other runs'
+  /// stored frames. Throws Error(kNotFound) for an unknown run.
   virtual void removeRun(std::int64_t run_id) = 0;
+  /// Writes every changed tile back to the store (also done every flush_every_frames frames
+  /// and on destruction). Frames are durable without it.
+  virtual void flush() = 0;
 
   // ---- reading (any thread) ----
   virtual MapInfo info() const = 0;
+  /// True when the run already holds a frame with this stamp (cheap; lets a resumed ingest
+  /// skip labelling frames it already stored).
+  virtual bool hasFrame(std::int64_t run_id, std::int64_t stamp_ns) const = 0;
+  /// SQLite's PRAGMA integrity_check report ("ok" when sound).
+  virtual std::string integrityCheck() const = 0;
   virtual const ClassSet& classes() const = 0;
   virtual std::vector<VoxelHit> nearest(const NearestQuery& q) const = 0;
   virtual std::vector<VoxelHit> box(const BoxQuery& q) const = 0;
+  /// Classes of the labelled voxels within radius_m (3-D) of at_enu, in the paper's style.
   virtual PlaceDescription describe(const Eigen::Vector3d& at_enu, double radius_m) const = 0;
+  virtual PlaceDescription describe(const Eigen::Vector3d& at_enu, double radius_m,
+                                    const DescribeOptions& options) const = 0;
+  /// The labelled occupied voxel containing `enu`, if any (confidence of its arg-max class).
+  virtual std::optional<VoxelHit> voxelAt(const Eigen::Vector3d& enu) const = 0;
+  /// Streams every labelled occupied voxel whose centre lies in box_enu (all when empty),
+  /// tile by tile. Holds the read lock throughout: keep `visit` cheap and non-reentrant.
+  virtual void forEachVoxel(const Eigen::AlignedBox3d& box_enu, const std::function<void(const MapVoxel&)>& visit) const = 0;
   virtual Costmap costmap(const CostmapRequest& request) const = 0;
 
   // ---- georeferencing ----
   virtual Eigen::Vector3d toEnu(const GeoPoint& p) const = 0;
   virtual GeoPoint toWgs84(const Eigen::Vector3d& enu) const = 0;
 
-  // ---- export (see mapstore/export.hpp for formats) ----
+  // ---- export: mapstore/export.hpp (free functions over forEachVoxel) ----
 };
 
 }  // namespace semmap

@@ -15,12 +15,33 @@ target_sources(semmap_pipeline PRIVATE
 
 # perception front: planes, projection, features, segmentation + vote, labeller
 target_sources(semmap_pipeline PRIVATE
+  features.cpp
+  planes.cpp
+  projection.cpp
+  appearance.cpp
+  segmentation.cpp
+  vote.cpp
+  labeller.cpp
 )
 
 # learning: ground split, SVM bank, Platt, model file, training, metrics
 target_sources(semmap_pipeline PRIVATE
+  ground_split.cpp
+  platt.cpp
+  svm.cpp
+  model.cpp
+  training.cpp
+  metrics.cpp
+  plots.cpp
 )
 
 # calibration: camera-lidar target calibration and drift check
 target_sources(semmap_pipeline PRIVATE
+  calib/target.cpp
+  calib/least_squares.cpp
+  calib/rigid_fit.cpp
+  calib/corner_refine.cpp
+  calib/scan_rings.cpp
+  calib/laser_target.cpp
+  calib/image_target.cpp
 )

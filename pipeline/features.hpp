@@ -19,11 +19,11 @@ inline constexpr int kPatchSize = 2;    // largest × 2nd singular value / point
 inline constexpr int kHeight = 3;       // height above the ground plane [m], thresholded
 inline constexpr int kImageX = 4;       // u / width  ∈ [0,1]
 inline constexpr int kImageY = 5;       // v / height ∈ [0,1]
-inline constexpr int kHueHist = 6;      // 15 bins, normalised to sum 1 (15×15 px window)
+inline constexpr int kHueHist = 6;      // 15 bins (15×15 px window), sum = chromatic fraction ≤ 1 (appearance.hpp)
 inline constexpr int kSatHist = 21;     // 15 bins, normalised to sum 1
 inline constexpr int kHueStd = 36;      // standard deviation of hue in the window, [0,1] scale
 inline constexpr int kSatStd = 37;      // standard deviation of saturation, [0,1] scale
-inline constexpr int kDescriptor = 38;  // texture descriptor, kDescriptorDims values
+inline constexpr int kDescriptor = 38;  // texture descriptor: SIFT pooled to 2×2×8, L2-normalised (appearance.hpp)
 inline constexpr int kDescriptorDims = 32;
 inline constexpr int kFullDims = kDescriptor + kDescriptorDims;
 inline constexpr int kBins = 15;

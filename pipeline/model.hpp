@@ -11,11 +11,15 @@
 #include <cstdint>
 #include <iosfwd>
 #include <memory>
+#include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "pipeline/class_set.hpp"
 #include "pipeline/features.hpp"
+#include "pipeline/platt.hpp"
+#include "pipeline/svm.hpp"
 
 namespace semmap {
 
@@ -44,6 +48,68 @@ struct ClassifyOptions {
   enum class Kernel { kExact, kFast } kernel = Kernel::kFast;
 };
 
+/// Which measurements a point carries. Scans without images give geometry only; labelled
+/// images without scans (CamVid) give appearance only, and then the ground / non-ground branch
+/// is decided by the appearance splitter instead of the Bayes thresholds.
+enum class Evidence : std::uint8_t { kGeometryAndAppearance, kGeometryOnly, kAppearanceOnly };
+
+// ---- the classifier bank inside a Model (docs/training.md) -----------------------------------
+//
+// A Model holds several *experts*, each a bank of calibrated one-vs-all RBF SVMs on its own
+// columns of the feature record, for one branch of the ground split:
+//   geometry   (geometric columns of the feature set; trained from scans),
+//   appearance (image position, colour, texture columns; trained from images),
+//   full       (every column; trained from frames with both, when they cover the classes),
+//   splitter   (appearance, ground vs non-ground; decides the branch for image-only points).
+// An expert's top-level targets are disjoint nodes of the ClassSet (a target may be an inner
+// node such as `wall` when its data label that coarsely); an inner target may be refined by
+// one-vs-all classifiers among its leaves. Posteriors of experts are combined as a product of
+// likelihoods (posterior / the expert's training prior), renormalised.
+
+enum class ExpertKind : std::uint8_t { kGeometry = 0, kAppearance = 1, kFull = 2, kSplitter = 3 };
+enum class Branch : std::uint8_t { kGround = 0, kNonGround = 1, kAll = 2 };
+const char* toString(ExpertKind kind);
+const char* toString(Branch branch);
+
+/// One calibrated one-vs-all SVM. Its decision function is the same-index function of the
+/// expert's banks.
+struct TargetClassifier {
+  /// The node this classifier says "yes" to (a leaf or an inner node). For the splitter: the
+  /// `ground` side (any ground node).
+  ClassId target;
+  /// For a refinement classifier: the inner top-level target whose leaves it separates.
+  std::optional<ClassId> refines;
+  PlattSigmoid platt;
+  // provenance of training
+  SvmParams params;
+  double cv_accuracy = 0.0;      // best grid cell's cross-validated accuracy
+  double calib_accuracy = 0.0;   // accuracy on the calibration hold-out
+  std::uint32_t train_positives = 0, train_negatives = 0;
+  std::uint32_t calib_positives = 0, calib_negatives = 0;
+};
+
+struct Expert {
+  ExpertKind kind = ExpertKind::kGeometry;
+  Branch branch = Branch::kGround;
+  /// Columns of the full feature record, ascending.
+  std::vector<int> columns;
+  FeatureScaling scaling;
+  std::vector<TargetClassifier> classifiers;
+  /// Decision functions: exact (every support vector) and fast (reduced set), one per
+  /// classifier, in classifier order. `fast` may be empty (no functions): exact is used.
+  RbfBank exact;
+  RbfBank fast;
+};
+
+/// Everything a Model file holds.
+struct ModelContents {
+  ClassSet classes = ClassSet::defaultSet();
+  FeatureSpec features;
+  GroundSplit ground;
+  ModelProvenance provenance;
+  std::vector<Expert> experts;
+};
+
 class Model {
  public:
   Model();
@@ -54,6 +120,11 @@ class Model {
   Model& operator=(const Model&);
 
   static constexpr std::uint32_t kFormatVersion = 1;
+
+  /// Builds a model from trained parts. Throws Error(kInvalidArgument, "model", ...) naming the
+  /// first inconsistency (the same checks the file reader applies).
+  static Model fromContents(ModelContents contents);
+  const ModelContents& contents() const;
 
   const ClassSet& classes() const;
   const FeatureSpec& features() const;
@@ -68,6 +139,16 @@ class Model {
                              const std::vector<std::uint8_t>& is_ground,
                              const ClassifyOptions& options = {}) const;
 
+  /// As above with explicit evidence. For kAppearanceOnly `is_ground` is ignored (may be
+  /// empty) and the splitter expert chooses the branch softly: p(leaf) = p(branch) p(leaf |
+  /// branch). Rows where no expert can speak get a uniform posterior over their branch.
+  Eigen::MatrixXf posteriors(const FeatureMatrix& full, Evidence evidence, const std::vector<std::uint8_t>& is_ground,
+                             const ClassifyOptions& options = {}) const;
+
+  /// Number of support vectors (exact) and reduced-set centres (fast), summed over experts.
+  std::size_t numSupportVectors() const;
+  std::size_t numFastCentres() const;
+
   void write(std::ostream& out) const;
   /// Throws Error(kCorrupt, source_name, ...) for anything malformed, truncated or out of range.
   static Model read(std::istream& in, const std::string& source_name);
@@ -79,5 +160,15 @@ class Model {
  private:
   std::unique_ptr<Impl> impl_;
 };
+
+/// File-format helpers, exposed for tests and tools that inspect model files.
+namespace model_file {
+/// "SMMODEL\0" + u32 version + u64 payload size + u32 CRC32 of the payload.
+inline constexpr std::size_t kHeaderSize = 8 + 4 + 8 + 4;
+/// The reader refuses payloads larger than this (a hostile size must not allocate).
+inline constexpr std::uint64_t kMaxPayloadBytes = 256ull << 20;
+/// CRC-32 (IEEE 802.3, reflected, as zlib's crc32).
+std::uint32_t crc32(std::string_view bytes);
+}  // namespace model_file
 
 }  // namespace semmap

@@ -9,10 +9,15 @@ target_link_libraries(semmap PRIVATE semmap_cli_core semmap_warnings)
 
 # drivers commands: inspect, render, record
 target_sources(semmap PRIVATE
+  cmd_inspect.cpp
+  cmd_record.cpp
+  cmd_render.cpp
 )
+target_link_libraries(semmap PRIVATE semmap::drivers nlohmann_json::nlohmann_json)
 
 # pipeline commands: train, eval, label
 target_sources(semmap PRIVATE
+  cmd_train.cpp
 )
 
 # map commands: ingest, query, export, map-info
@@ -21,7 +26,13 @@ target_sources(semmap PRIVATE
 
 # server: serve (semmapd)
 target_sources(semmap PRIVATE
+  cmd_serve.cpp
+  daemon.cpp
 )
+target_link_libraries(semmap PRIVATE semmap::api semmap::drivers semmap::mapstore PkgConfig::GEOGRAPHICLIB)
+add_executable(semmapd semmapd.cpp daemon.cpp)
+target_link_libraries(semmapd PRIVATE semmap_cli_core semmap::api semmap::drivers semmap::mapstore semmap::pipeline
+                      PkgConfig::GEOGRAPHICLIB Threads::Threads semmap_warnings)
 
 # calibration: calibrate
 target_sources(semmap PRIVATE

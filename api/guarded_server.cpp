@@ -1,0 +1,440 @@
+#include "api/guarded_server.hpp"
+
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <netinet/tcp.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
+#include <condition_variable>
+#include <cstring>
+#include <deque>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include "api/errors.hpp"
+#include "pipeline/error.hpp"
+
+namespace semmap::api {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Set while the accept thread runs a connection that the pool had no room for: such a
+// connection is answered 503 at once (see SheddingPool::enqueue).
+thread_local bool tl_shed_connection = false;
+
+enum class Wait { kReady, kTimeout, kStopped, kError };
+
+/// Waits until `fd` is ready for `events`, the stop pipe fires (when `stop_fd` >= 0) or
+/// `deadline` passes.
+Wait waitFor(int fd, short events, int stop_fd, Clock::time_point deadline) {
+  while (true) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count();
+    if (left <= 0) return Wait::kTimeout;
+    pollfd fds[2] = {{fd, events, 0}, {stop_fd, POLLIN, 0}};
+    const int n = ::poll(fds, stop_fd >= 0 ? 2 : 1, static_cast<int>(std::min<long long>(left, 1 << 30)));
+    if (n < 0) {
+      if (errno == EINTR) continue;
+      return Wait::kError;
+    }
+    if (n == 0) continue;  // re-check the deadline
+    if (stop_fd >= 0 && (fds[1].revents & POLLIN)) return Wait::kStopped;
+    if (fds[0].revents & (events | POLLHUP | POLLERR)) return Wait::kReady;
+  }
+}
+
+void addressOf(int fd, bool peer, std::string& ip, int& port) {
+  sockaddr_storage addr{};
+  socklen_t len = sizeof addr;
+  const int rc = peer ? ::getpeername(fd, reinterpret_cast<sockaddr*>(&addr), &len)
+                      : ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len);
+  ip.clear();
+  port = -1;
+  if (rc != 0) return;
+  char buf[INET6_ADDRSTRLEN] = {};
+  if (addr.ss_family == AF_INET) {
+    const auto* a = reinterpret_cast<const sockaddr_in*>(&addr);
+    ::inet_ntop(AF_INET, &a->sin_addr, buf, sizeof buf);
+    port = ntohs(a->sin_port);
+  } else if (addr.ss_family == AF_INET6) {
+    const auto* a = reinterpret_cast<const sockaddr_in6*>(&addr);
+    ::inet_ntop(AF_INET6, &a->sin6_addr, buf, sizeof buf);
+    port = ntohs(a->sin6_port);
+  }
+  ip = buf;
+}
+
+/// Sends all of `data` or fails; never raises SIGPIPE.
+bool sendAll(int fd, const char* data, std::size_t size, int timeout_ms) {
+  while (size > 0) {
+    const ssize_t n = ::send(fd, data, size, MSG_NOSIGNAL | MSG_DONTWAIT);
+    if (n > 0) {
+      data += n;
+      size -= static_cast<std::size_t>(n);
+      continue;
+    }
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) {
+      if (waitFor(fd, POLLOUT, -1, Clock::now() + std::chrono::milliseconds(timeout_ms)) != Wait::kReady) return false;
+      continue;
+    }
+    return false;
+  }
+  return true;
+}
+
+/// Closes after a final response without losing it to a TCP reset: half-close, then discard
+/// what the client still sends for a short while.
+void lingeringClose(int fd) {
+  ::shutdown(fd, SHUT_WR);
+  const auto deadline = Clock::now() + std::chrono::milliseconds(200);
+  char sink[4096];
+  std::size_t drained = 0;
+  while (drained < (256u << 10) && waitFor(fd, POLLIN, -1, deadline) == Wait::kReady) {
+    const ssize_t n = ::recv(fd, sink, sizeof sink, MSG_DONTWAIT);
+    if (n <= 0) break;
+    drained += static_cast<std::size_t>(n);
+  }
+  ::close(fd);
+}
+
+std::string rawResponse(int status, const std::string& reason_label, const std::string& message) {
+  const std::string body = errorBody(clientError(status, reason_label, message));
+  std::string out = "HTTP/1.1 " + std::to_string(status) + " " + reasonPhrase(status) + "\r\n";
+  out += "Content-Type: application/json\r\nContent-Length: " + std::to_string(body.size()) + "\r\n";
+  if (status == 503) out += "Retry-After: 1\r\n";
+  out += "Connection: close\r\n\r\n";
+  return out + body;
+}
+
+/// One accepted socket: the bytes received but not yet consumed, and the httplib::Stream that
+/// httplib's process_request() reads the current request through.
+class Connection final : public httplib::Stream {
+ public:
+  Connection(int fd, const ConnectionOptions& options, int stop_fd) : fd_(fd), options_(options), stop_fd_(stop_fd) {
+    addressOf(fd, true, remote_ip_, remote_port_);
+    addressOf(fd, false, local_ip_, local_port_);
+  }
+
+  enum class HeadState { kHead, kIdle, kClosed, kStopped, kRejected };
+  struct HeadResult {
+    HeadState state = HeadState::kClosed;
+    std::size_t head_bytes = 0;
+    HeadRejection rejection;
+  };
+
+  /// Waits up to `idle_ms` for a request to start, then up to head_timeout_ms for its head.
+  HeadResult readHead(int idle_ms) {
+    dropLeadingEmptyLines();
+    if (pending() == 0) {
+      const Wait w = waitFor(fd_, POLLIN, stop_fd_, Clock::now() + std::chrono::milliseconds(idle_ms));
+      if (w == Wait::kStopped) return {HeadState::kStopped, 0, {}};
+      if (w != Wait::kReady) return {HeadState::kIdle, 0, {}};
+    }
+    const auto deadline = Clock::now() + std::chrono::milliseconds(options_.head_timeout_ms);
+    while (true) {
+      dropLeadingEmptyLines();
+      const HeadScan scan = scanHead(view(), options_.limits);
+      if (scan.state == HeadScanState::kComplete) return {HeadState::kHead, scan.head_bytes, {}};
+      if (scan.state == HeadScanState::kRejected) return {HeadState::kRejected, 0, scan.rejection};
+      const Wait w = waitFor(fd_, POLLIN, -1, deadline);
+      if (w == Wait::kTimeout)
+        return {HeadState::kRejected, 0, {408, "head_timeout", "request head not received in time"}};
+      if (w != Wait::kReady) return {HeadState::kClosed, 0, {}};
+      if (receive() <= 0) return {HeadState::kClosed, 0, {}};
+    }
+  }
+
+  /// Prepares the Stream to serve `sanitized` (in place of the raw head of `raw_head_bytes`)
+  /// followed by exactly `content_length` body bytes.
+  void beginRequest(std::string sanitized, std::size_t raw_head_bytes, std::size_t content_length) {
+    consume(raw_head_bytes);
+    replay_ = std::move(sanitized);
+    replay_pos_ = 0;
+    body_left_ = content_length;
+    const auto budget_s = 10.0 + static_cast<double>(content_length) / static_cast<double>(options_.min_body_rate_bytes_per_s);
+    body_deadline_ = Clock::now() + std::chrono::milliseconds(static_cast<long long>(budget_s * 1000));
+  }
+
+  /// The first `n` buffered bytes (the head found by readHead).
+  std::string_view front(std::size_t n) const { return view().substr(0, n); }
+
+  bool bodyConsumed() const { return body_left_ == 0 && replay_pos_ == replay_.size(); }
+  bool broken() const { return broken_; }
+
+  bool flush() {
+    if (out_.empty()) return !broken_;
+    if (!broken_ && !sendAll(fd_, out_.data(), out_.size(), options_.write_timeout_ms)) broken_ = true;
+    out_.clear();
+    return !broken_;
+  }
+
+  // ---- httplib::Stream ----
+  bool is_readable() const override { return replay_pos_ < replay_.size() || body_left_ > 0; }
+  bool is_writable() const override { return !broken_; }
+
+  ssize_t read(char* ptr, std::size_t size) override {
+    if (!flush()) return -1;  // e.g. "100 Continue" must reach the client before its body comes
+    if (replay_pos_ < replay_.size()) {
+      const std::size_t n = std::min(size, replay_.size() - replay_pos_);
+      std::memcpy(ptr, replay_.data() + replay_pos_, n);
+      replay_pos_ += n;
+      return static_cast<ssize_t>(n);
+    }
+    // Never past this request's body: what follows belongs to the next request.
+    size = std::min(size, body_left_);
+    if (size == 0) return 0;
+    if (pending() == 0) {
+      const auto deadline = std::min(body_deadline_, Clock::now() + std::chrono::milliseconds(options_.read_timeout_ms));
+      if (waitFor(fd_, POLLIN, -1, deadline) != Wait::kReady || receive() <= 0) return -1;
+    }
+    const std::size_t n = std::min(size, pending());
+    std::memcpy(ptr, in_.data() + in_pos_, n);
+    consume(n);
+    body_left_ -= n;
+    return static_cast<ssize_t>(n);
+  }
+
+  ssize_t write(const char* ptr, std::size_t size) override {
+    if (broken_) return -1;
+    out_.append(ptr, size);
+    // One send per response when it fits: headers and body leave in the same segment.
+    if (out_.size() >= (64u << 10) && !flush()) return -1;
+    return static_cast<ssize_t>(size);
+  }
+
+  void get_remote_ip_and_port(std::string& ip, int& port) const override {
+    ip = remote_ip_;
+    port = remote_port_;
+  }
+  void get_local_ip_and_port(std::string& ip, int& port) const override {
+    ip = local_ip_;
+    port = local_port_;
+  }
+  socket_t socket() const override { return fd_; }
+
+ private:
+  std::string_view view() const { return std::string_view(in_).substr(in_pos_); }
+  std::size_t pending() const { return in_.size() - in_pos_; }
+
+  void consume(std::size_t n) {
+    in_pos_ += n;
+    if (in_pos_ == in_.size()) {
+      in_.clear();
+      in_pos_ = 0;
+    } else if (in_pos_ > (64u << 10)) {
+      in_.erase(0, in_pos_);
+      in_pos_ = 0;
+    }
+  }
+
+  /// RFC 9112 §2.2: a server SHOULD ignore at least one empty line before a request line.
+  void dropLeadingEmptyLines() {
+    while (pending() >= 2 && in_[in_pos_] == '\r' && in_[in_pos_ + 1] == '\n') consume(2);
+  }
+
+  ssize_t receive() {
+    char buf[16384];
+    while (true) {
+      const ssize_t n = ::recv(fd_, buf, sizeof buf, MSG_DONTWAIT);
+      if (n < 0 && errno == EINTR) continue;
+      if (n > 0) in_.append(buf, static_cast<std::size_t>(n));
+      return n;
+    }
+  }
+
+  int fd_;
+  const ConnectionOptions& options_;
+  int stop_fd_;
+  std::string in_;
+  std::size_t in_pos_ = 0;
+  std::string replay_;
+  std::size_t replay_pos_ = 0;
+  std::size_t body_left_ = 0;
+  Clock::time_point body_deadline_;
+  std::string out_;
+  bool broken_ = false;
+  std::string remote_ip_, local_ip_;
+  int remote_port_ = -1, local_port_ = -1;
+};
+
+/// httplib::ThreadPool with a bound on connections waiting for a thread. Its own queue is
+/// unbounded: a flood of connections would pile up file descriptors and memory while every
+/// thread is busy. Beyond the bound, the connection is answered 503 on the accept thread.
+class SheddingPool final : public httplib::TaskQueue {
+ public:
+  SheddingPool(std::size_t threads, std::size_t max_waiting) : max_waiting_(max_waiting) {
+    for (std::size_t i = 0; i < threads; ++i) workers_.emplace_back([this] { work(); });
+  }
+  ~SheddingPool() override { shutdown(); }
+
+  void enqueue(std::function<void()> fn) override {
+    {
+      std::lock_guard lock(mutex_);
+      if (!stopping_ && jobs_.size() < max_waiting_) {
+        jobs_.push_back(std::move(fn));
+        cond_.notify_one();
+        return;
+      }
+    }
+    tl_shed_connection = true;  // fn() closes the socket: run it, in 503 mode
+    fn();
+    tl_shed_connection = false;
+  }
+
+  void shutdown() override {
+    {
+      std::lock_guard lock(mutex_);
+      if (stopping_ && workers_.empty()) return;
+      stopping_ = true;
+    }
+    cond_.notify_all();
+    for (auto& t : workers_) t.join();
+    workers_.clear();
+  }
+
+ private:
+  void work() {
+    while (true) {
+      std::function<void()> fn;
+      {
+        std::unique_lock lock(mutex_);
+        cond_.wait(lock, [&] { return stopping_ || !jobs_.empty(); });
+        if (jobs_.empty()) return;  // stopping, and every accepted connection was served
+        fn = std::move(jobs_.front());
+        jobs_.pop_front();
+      }
+      fn();
+    }
+  }
+
+  std::size_t max_waiting_;
+  std::mutex mutex_;
+  std::condition_variable cond_;
+  std::deque<std::function<void()>> jobs_;
+  std::vector<std::thread> workers_;
+  bool stopping_ = false;
+};
+
+}  // namespace
+
+bool ConnectionOptions::isValid(std::string* why) const {
+  const auto fail = [&](const char* m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (!limits.isValid(why)) return false;
+  if (head_timeout_ms <= 0 || keep_alive_timeout_ms <= 0 || read_timeout_ms <= 0 || write_timeout_ms <= 0)
+    return fail("timeouts must be positive");
+  if (min_body_rate_bytes_per_s == 0) return fail("min_body_rate_bytes_per_s must be positive");
+  if (max_requests_per_connection == 0) return fail("max_requests_per_connection must be positive");
+  if (threads == 0 || threads > 4096) return fail("threads must be 1..4096");
+  if (listen_backlog <= 0) return fail("listen_backlog must be positive");
+  return true;
+}
+
+GuardedServer::GuardedServer(ConnectionOptions options, RejectionObserver on_reject)
+    : options_(std::move(options)), on_reject_(std::move(on_reject)) {
+  std::string why;
+  if (!options_.isValid(&why)) throw Error(ErrorKind::kInvalidArgument, "http", why);
+  if (::pipe2(stop_pipe_, O_CLOEXEC | O_NONBLOCK) != 0)
+    throw Error(ErrorKind::kIo, "http", std::string("cannot create stop pipe: ") + std::strerror(errno));
+  new_task_queue = [this] { return new SheddingPool(options_.threads, options_.max_waiting_connections); };
+  set_socket_options([](socket_t sock) {
+    int yes = 1;
+    ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+  });
+  set_tcp_nodelay(options_.tcp_nodelay);
+  set_payload_max_length(options_.limits.max_body_bytes);  // second line of defence
+}
+
+GuardedServer::~GuardedServer() {
+  for (int& fd : stop_pipe_)
+    if (fd >= 0) ::close(std::exchange(fd, -1));
+}
+
+int GuardedServer::bindTo(const std::string& host, int port) {
+  int bound = -1;
+  if (port == 0) {
+    bound = bind_to_any_port(host);
+  } else if (bind_to_port(host, port)) {
+    bound = port;
+  }
+  if (bound <= 0) throw Error(ErrorKind::kIo, "listen", "cannot bind " + host + ":" + std::to_string(port));
+  // httplib listens with a backlog of 5: with dozens of clients connecting at once the kernel
+  // drops SYNs and clients wait a full retransmission second. Listening again resizes it.
+  ::listen(svr_sock_, options_.listen_backlog);
+  return bound;
+}
+
+void GuardedServer::shutdownGracefully() {
+  if (stopping_.exchange(true)) return;
+  const char byte = 1;
+  [[maybe_unused]] const auto n = ::write(stop_pipe_[1], &byte, 1);
+  stop();
+}
+
+void GuardedServer::refuse(socket_t sock, const HeadRejection& rejection) {
+  if (on_reject_) on_reject_(rejection);
+  const std::string response = rawResponse(rejection.status, rejection.reason, rejection.message);
+  sendAll(sock, response.data(), response.size(), options_.write_timeout_ms);
+  lingeringClose(sock);
+}
+
+bool GuardedServer::process_and_close_socket(socket_t sock) {
+  if (tl_shed_connection) {
+    // Non-blocking best effort: this runs on the accept thread and must not stall it.
+    if (on_reject_) on_reject_(HeadRejection{503, "overloaded", "server busy"});
+    const std::string response = rawResponse(503, "overloaded", "server busy; retry shortly");
+    [[maybe_unused]] const auto n = ::send(sock, response.data(), response.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+    ::shutdown(sock, SHUT_RDWR);
+    ::close(sock);
+    return true;
+  }
+  ++active_;
+  try {
+    serveConnection(sock);
+  } catch (...) {
+    // Nothing may escape into httplib's worker thread (std::terminate). The socket is closed
+    // below; the client sees the connection end.
+    ::shutdown(sock, SHUT_RDWR);
+    ::close(sock);
+  }
+  --active_;
+  return true;
+}
+
+void GuardedServer::serveConnection(socket_t sock) {
+  if (options_.tcp_nodelay) {
+    int yes = 1;
+    ::setsockopt(sock, IPPROTO_TCP, TCP_NODELAY, &yes, sizeof yes);
+  }
+  Connection conn(sock, options_, stop_pipe_[0]);
+  for (std::size_t served = 0; served < options_.max_requests_per_connection && !stopping_; ++served) {
+    const auto head = conn.readHead(served == 0 ? options_.head_timeout_ms : options_.keep_alive_timeout_ms);
+    if (head.state == Connection::HeadState::kRejected) return refuse(sock, head.rejection);
+    if (head.state != Connection::HeadState::kHead) break;
+    HeadCheck check = checkHead(conn.front(head.head_bytes), options_.limits);
+    if (check.rejection) return refuse(sock, *check.rejection);
+
+    conn.beginRequest(std::move(check.sanitized), head.head_bytes, check.head.content_length);
+    const bool last = served + 1 >= options_.max_requests_per_connection || stopping_;
+    bool client_closes = false;
+    const bool ok = process_request(conn, last, client_closes, nullptr);
+    conn.flush();
+    // A body the handler did not read (e.g. a 401 before reading) would be parsed as the
+    // next request: close instead of guessing where it ends.
+    if (!ok || client_closes || last || conn.broken() || !conn.bodyConsumed()) break;
+  }
+  ::shutdown(sock, SHUT_RDWR);
+  ::close(sock);
+}
+
+}  // namespace semmap::api

@@ -1,0 +1,63 @@
+#pragma once
+// cpp-httplib's Server with our own connection loop in front of its request parser.
+//
+// httplib::Server::process_and_close_socket() is virtual (SSLServer overrides it), so this
+// subclass takes over each accepted socket: it reads every request head itself under hard
+// limits and deadlines (request_head.hpp), answers what we do not accept with a 4xx and
+// closes, and passes only a validated, rebuilt head plus exactly Content-Length body bytes to
+// httplib's process_request() through its own Stream. On top of that it
+//  * sets TCP_NODELAY on every connection (httplib's default is Nagle on),
+//  * bounds the whole head by a deadline (slowloris) and the body by a minimum rate,
+//  * serves many requests per connection (httplib's default is 5) with an idle timeout,
+//  * runs connections on a fixed pool with a bounded backlog of waiting connections; beyond
+//    it new connections get an immediate 503 instead of queueing without bound,
+//  * raises the listen backlog (httplib hard-codes 5) and binds without SO_REUSEPORT (which
+//    would let another local process bind the same port and take a share of the clients),
+//  * stops promptly: shutdownGracefully() lets requests in flight finish, then closes idle
+//    keep-alive connections at once instead of waiting out their timeout.
+// Handlers must still catch their own exceptions (see ApiServer): this class only guarantees
+// that nothing escapes into httplib's worker threads.
+#include <httplib.h>
+
+#include <atomic>
+#include <cstddef>
+#include <functional>
+#include <string>
+
+#include "api/http_options.hpp"
+#include "api/request_head.hpp"
+
+namespace semmap::api {
+
+class GuardedServer : public httplib::Server {
+ public:
+  /// Called (from connection threads) for every request refused before routing.
+  using RejectionObserver = std::function<void(const HeadRejection&)>;
+
+  explicit GuardedServer(ConnectionOptions options, RejectionObserver on_reject = {});
+  ~GuardedServer() override;
+
+  /// Binds `host:port` (port 0 = any free port) and returns the bound port. Throws
+  /// semmap::Error(kIo, "listen") when the address cannot be bound.
+  int bindTo(const std::string& host, int port);
+
+  /// Stops accepting, lets requests in flight finish, closes idle connections. Returns at
+  /// once; listen_after_bind() returns when the last connection thread is done.
+  void shutdownGracefully();
+
+  /// Connections being served right now (for tests and metrics).
+  std::size_t activeConnections() const { return active_.load(); }
+
+ private:
+  bool process_and_close_socket(socket_t sock) override;
+  void serveConnection(socket_t sock);
+  void refuse(socket_t sock, const HeadRejection& rejection);
+
+  ConnectionOptions options_;
+  RejectionObserver on_reject_;
+  std::atomic<bool> stopping_{false};
+  std::atomic<std::size_t> active_{0};
+  int stop_pipe_[2] = {-1, -1};  // written once on shutdown: wakes every idle connection
+};
+
+}  // namespace semmap::api

@@ -1,0 +1,30 @@
+#pragma once
+// Connection-level settings of the hardened HTTP server (GuardedServer), kept apart from the
+// server itself so that configuration code need not include cpp-httplib.
+//
+// Defaults are tuned for a 2-core robot computer serving planners on a LAN: many keep-alive
+// clients at once, small fast requests, and frame uploads of a few megabytes.
+#include <cstddef>
+#include <string>
+
+#include "api/request_head.hpp"
+
+namespace semmap::api {
+
+struct ConnectionOptions {
+  HeadLimits limits;
+  int head_timeout_ms = 5000;         // the whole head must arrive within this
+  int keep_alive_timeout_ms = 5000;   // idle time allowed between requests on one connection
+  int read_timeout_ms = 5000;         // longest wait for the next body bytes
+  int write_timeout_ms = 5000;        // longest wait for the client to accept response bytes
+  std::size_t min_body_rate_bytes_per_s = 65536;  // body deadline = 10 s + length / rate
+  std::size_t max_requests_per_connection = 100000;
+  std::size_t threads = 128;                 // connections served at once (one thread each)
+  std::size_t max_waiting_connections = 256;  // accepted but not yet served; beyond → 503
+  int listen_backlog = 1024;
+  bool tcp_nodelay = true;
+
+  bool isValid(std::string* why = nullptr) const;
+};
+
+}  // namespace semmap::api

@@ -1,0 +1,181 @@
+#include "api/metrics.hpp"
+
+#include <bit>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <memory>
+
+namespace semmap::api {
+namespace {
+
+// HTTP answers of this server take 10 µs .. seconds; frame stages take milliseconds .. seconds.
+const std::vector<double> kRequestBuckets_s = {0.0001, 0.00025, 0.0005, 0.001, 0.0025, 0.005,
+                                               0.01,   0.025,   0.05,   0.1,   0.25,   0.5,  1, 2.5};
+const std::vector<double> kStageBuckets_s = {0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1,
+                                             0.25,  0.5,    1,     2.5,  5,     10};
+
+std::string number(double v) {
+  if (std::isnan(v)) return "NaN";
+  if (std::isinf(v)) return v > 0 ? "+Inf" : "-Inf";
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.9g", v);
+  return buf;
+}
+
+/// Label values come from our own code (route patterns, stage names), but escape anyway.
+std::string escapeLabel(std::string_view v) {
+  std::string out;
+  for (char c : v) {
+    if (c == '\\' || c == '"') out += '\\';
+    if (c == '\n') {
+      out += "\\n";
+      continue;
+    }
+    out += c;
+  }
+  return out;
+}
+
+void header(std::string& out, const char* name, const char* type, const char* help) {
+  out += "# HELP ";
+  out += name;
+  out += ' ';
+  out += help;
+  out += "\n# TYPE ";
+  out += name;
+  out += ' ';
+  out += type;
+  out += '\n';
+}
+
+void sample(std::string& out, const std::string& name, const std::string& labels, double value) {
+  out += name;
+  if (!labels.empty()) out += "{" + labels + "}";
+  out += ' ';
+  out += number(value);
+  out += '\n';
+}
+
+}  // namespace
+
+Histogram::Histogram(std::vector<double> upper_bounds_s)
+    : bounds_(std::move(upper_bounds_s)), counts_(bounds_.size() + 1, 0) {}
+
+void Histogram::observe(double seconds) {
+  std::size_t i = 0;
+  while (i < bounds_.size() && seconds > bounds_[i]) ++i;
+  std::lock_guard lock(mutex_);
+  ++counts_[i];
+  sum_ += seconds;
+  ++count_;
+}
+
+void Histogram::render(std::string& out, const std::string& name, const std::string& labels) const {
+  std::lock_guard lock(mutex_);
+  const std::string prefix = labels.empty() ? "" : labels + ",";
+  std::uint64_t cumulative = 0;
+  for (std::size_t i = 0; i <= bounds_.size(); ++i) {
+    cumulative += counts_[i];
+    const std::string le = i < bounds_.size() ? number(bounds_[i]) : "+Inf";
+    sample(out, name + "_bucket", prefix + "le=\"" + le + "\"", static_cast<double>(cumulative));
+  }
+  sample(out, name + "_sum", labels, sum_);
+  sample(out, name + "_count", labels, static_cast<double>(count_));
+}
+
+Metrics::Metrics() : drift_bits_(std::bit_cast<std::uint64_t>(std::numeric_limits<double>::quiet_NaN())) {}
+
+void Metrics::frameDropped(std::string_view reason) {
+  std::lock_guard lock(mutex_);
+  auto it = dropped_.find(reason);
+  if (it == dropped_.end()) it = dropped_.emplace(std::string(reason), 0).first;
+  ++it->second;
+}
+
+std::uint64_t Metrics::framesDropped() const {
+  std::lock_guard lock(mutex_);
+  std::uint64_t n = 0;
+  for (const auto& [reason, count] : dropped_) n += count;
+  return n;
+}
+
+void Metrics::observeStage(std::string_view stage, double seconds) {
+  Histogram* h = nullptr;
+  {
+    std::lock_guard lock(mutex_);
+    auto it = stages_.find(stage);
+    if (it == stages_.end()) it = stages_.emplace(std::string(stage), std::make_unique<Histogram>(kStageBuckets_s)).first;
+    h = it->second.get();
+  }
+  h->observe(seconds);  // entries are never erased, so the pointer stays valid
+}
+
+void Metrics::observeRequest(std::string_view route, int status, double seconds) {
+  RouteStats* r = nullptr;
+  {
+    std::lock_guard lock(mutex_);
+    auto it = routes_.find(route);
+    if (it == routes_.end())
+      it = routes_.emplace(std::string(route), std::make_unique<RouteStats>(kRequestBuckets_s))
+               .first;
+    r = it->second.get();
+    ++r->by_status[status];
+  }
+  r->latency.observe(seconds);
+}
+
+void Metrics::requestRejected(std::string_view reason) {
+  std::lock_guard lock(mutex_);
+  auto it = rejected_.find(reason);
+  if (it == rejected_.end()) it = rejected_.emplace(std::string(reason), 0).first;
+  ++it->second;
+}
+
+void Metrics::setDriftScore(double score) { drift_bits_.store(std::bit_cast<std::uint64_t>(score)); }
+
+double Metrics::driftScore() const { return std::bit_cast<double>(drift_bits_.load()); }
+
+std::string Metrics::renderPrometheus() const {
+  std::string out;
+  out.reserve(8192);
+  const auto counter = [&](const char* name, const char* help, std::uint64_t v) {
+    header(out, name, "counter", help);
+    sample(out, name, "", static_cast<double>(v));
+  };
+  counter("semmap_frames_in_total", "Frames received from the live source or over HTTP.", frames_in_.load());
+  counter("semmap_frames_labelled_total", "Frames labelled by the pipeline.", frames_labelled_.load());
+  counter("semmap_frames_fused_total", "Frames fused and committed to the map.", frames_fused_.load());
+  counter("semmap_frames_failed_total", "Frames whose labelling or fusion failed.", frames_failed_.load());
+  header(out, "semmap_queue_depth", "gauge", "Frames waiting for a labelling worker.");
+  sample(out, "semmap_queue_depth", "", static_cast<double>(queue_depth_.load()));
+  header(out, "semmap_queue_capacity", "gauge", "Bound of the frame queue (back-pressure beyond it).");
+  sample(out, "semmap_queue_capacity", "", static_cast<double>(queue_capacity_.load()));
+  header(out, "semmap_calibration_drift_score", "gauge",
+         "Camera-lidar calibration drift score from the drift check (NaN until measured).");
+  sample(out, "semmap_calibration_drift_score", "", driftScore());
+
+  std::lock_guard lock(mutex_);
+  header(out, "semmap_frames_dropped_total", "counter", "Frames refused or discarded, by reason.");
+  if (dropped_.empty()) sample(out, "semmap_frames_dropped_total", "reason=\"queue_full\"", 0);
+  for (const auto& [reason, n] : dropped_)
+    sample(out, "semmap_frames_dropped_total", "reason=\"" + escapeLabel(reason) + "\"", static_cast<double>(n));
+  header(out, "semmap_stage_duration_seconds", "histogram", "Wall time per pipeline stage.");
+  for (const auto& [stage, h] : stages_) h->render(out, "semmap_stage_duration_seconds", "stage=\"" + escapeLabel(stage) + "\"");
+  header(out, "semmap_http_requests_total", "counter", "HTTP requests answered, by route pattern and status.");
+  for (const auto& [route, r] : routes_)
+    for (const auto& [status, n] : r->by_status)
+      sample(out, "semmap_http_requests_total",
+             "route=\"" + escapeLabel(route) + "\",status=\"" + std::to_string(status) + "\"", static_cast<double>(n));
+  header(out, "semmap_http_request_duration_seconds", "histogram",
+         "Time from routing to response ready, by route pattern.");
+  for (const auto& [route, r] : routes_)
+    r->latency.render(out, "semmap_http_request_duration_seconds", "route=\"" + escapeLabel(route) + "\"");
+  header(out, "semmap_http_rejected_total", "counter",
+         "Requests refused by the connection guard before routing, by reason.");
+  for (const auto& [reason, n] : rejected_)
+    sample(out, "semmap_http_rejected_total", "reason=\"" + escapeLabel(reason) + "\"", static_cast<double>(n));
+  return out;
+}
+
+}  // namespace semmap::api

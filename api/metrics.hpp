@@ -1,0 +1,90 @@
+#pragma once
+// The daemon's counters, gauges and latency histograms, rendered in the Prometheus text
+// exposition format (version 0.0.4) for GET /metrics.
+//
+// Thread-safe. The hot paths (one call per HTTP request, one per pipeline stage) take one
+// short uncontended lock or touch atomics only; rendering takes a snapshot.
+#include <array>
+#include <atomic>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+namespace semmap::api {
+
+/// A cumulative histogram with fixed upper bounds [s] (the last bucket is +Inf).
+class Histogram {
+ public:
+  explicit Histogram(std::vector<double> upper_bounds_s);
+  void observe(double seconds);
+  /// Appends `name_bucket{labels,le=...}`, `name_sum`, `name_count` lines.
+  void render(std::string& out, const std::string& name, const std::string& labels) const;
+
+ private:
+  std::vector<double> bounds_;
+  std::vector<std::uint64_t> counts_;  // one per bound, plus +Inf
+  double sum_ = 0;
+  std::uint64_t count_ = 0;
+  mutable std::mutex mutex_;
+};
+
+class Metrics {
+ public:
+  Metrics();
+
+  // ---- ingest ----
+  void frameIn() { frames_in_.fetch_add(1, std::memory_order_relaxed); }
+  void frameLabelled() { frames_labelled_.fetch_add(1, std::memory_order_relaxed); }
+  void frameFused() { frames_fused_.fetch_add(1, std::memory_order_relaxed); }
+  void frameFailed() { frames_failed_.fetch_add(1, std::memory_order_relaxed); }
+  /// A frame refused or discarded; `reason` is a short label value ("queue_full", "no_pose").
+  void frameDropped(std::string_view reason);
+  void setQueueDepth(std::size_t depth) { queue_depth_.store(depth, std::memory_order_relaxed); }
+  void setQueueCapacity(std::size_t capacity) { queue_capacity_.store(capacity, std::memory_order_relaxed); }
+  /// Wall time of one pipeline stage ("planes", "classify", "fuse", ...).
+  void observeStage(std::string_view stage, double seconds);
+
+  // ---- HTTP ----
+  /// One request: `route` is the route pattern ("/v1/nearest"), never the raw path, so the
+  /// label set stays bounded whatever clients send.
+  void observeRequest(std::string_view route, int status, double seconds);
+  /// A request refused by the connection guard before routing ("header_too_long", ...).
+  void requestRejected(std::string_view reason);
+
+  // ---- calibration ----
+  /// Calibration drift score set by the calibration check (0 = as calibrated; larger = worse;
+  /// see that module for its scale). NaN until first set.
+  void setDriftScore(double score);
+  double driftScore() const;
+
+  std::size_t queueDepth() const { return queue_depth_.load(); }
+  std::uint64_t framesIn() const { return frames_in_.load(); }
+  std::uint64_t framesFused() const { return frames_fused_.load(); }
+  std::uint64_t framesDropped() const;
+
+  /// The whole registry in Prometheus text format.
+  std::string renderPrometheus() const;
+
+ private:
+  struct RouteStats {
+    explicit RouteStats(std::vector<double> bounds_s) : latency(std::move(bounds_s)) {}
+    std::map<int, std::uint64_t> by_status;
+    Histogram latency;
+  };
+  std::atomic<std::uint64_t> frames_in_{0}, frames_labelled_{0}, frames_fused_{0}, frames_failed_{0};
+  std::atomic<std::size_t> queue_depth_{0}, queue_capacity_{0};
+  std::atomic<std::uint64_t> drift_bits_;
+
+  mutable std::mutex mutex_;  // guards the maps below (their values lock themselves)
+  std::map<std::string, std::uint64_t, std::less<>> dropped_;
+  std::map<std::string, std::uint64_t, std::less<>> rejected_;
+  std::map<std::string, std::unique_ptr<Histogram>, std::less<>> stages_;
+  std::map<std::string, std::unique_ptr<RouteStats>, std::less<>> routes_;
+};
+
+}  // namespace semmap::api

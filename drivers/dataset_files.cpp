@@ -1,0 +1,175 @@
+#include "drivers/dataset_files.hpp"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <system_error>
+
+#include "pipeline/error.hpp"
+
+namespace semmap {
+namespace fs = std::filesystem;
+
+namespace {
+
+bool allDigits(const std::string& s) {
+  return !s.empty() && std::all_of(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; });
+}
+
+void requireRegularFile(const fs::path& path) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) throw Error(ErrorKind::kNotFound, path.string(), "file not found");
+}
+
+/// Decodes with OpenCV; an empty result means the bytes are not an image OpenCV understands.
+cv::Mat decode(const fs::path& path, int flags) {
+  const std::vector<std::uint8_t> bytes = readFileBytes(path);
+  if (bytes.empty()) throw Error(ErrorKind::kCorrupt, path.string(), "unreadable image: file is empty");
+  cv::Mat image;
+  try {
+    image = cv::imdecode(cv::Mat(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<std::uint8_t*>(bytes.data())),
+                         flags);
+  } catch (const cv::Exception& e) {
+    throw Error(ErrorKind::kCorrupt, path.string(), std::string("unreadable image: ") + e.what());
+  }
+  if (image.empty()) throw Error(ErrorKind::kCorrupt, path.string(), "unreadable image (not a decodable PNG/JPEG)");
+  return image;
+}
+
+}  // namespace
+
+std::optional<std::size_t> parseFrameNumber(const std::string& stem) {
+  if (!allDigits(stem) || stem.size() > 18) return std::nullopt;
+  std::size_t value = 0;
+  for (const char c : stem) value = value * 10 + static_cast<std::size_t>(c - '0');
+  return value;
+}
+
+std::string frameFileName(std::size_t number, std::string_view extension) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof buffer, "%010zu", number);
+  return std::string(buffer) + std::string(extension);
+}
+
+bool stemLess(const std::string& a, const std::string& b) {
+  if (allDigits(a) && allDigits(b)) {
+    // Compare as numbers without overflow: strip leading zeros, then length, then digits.
+    const auto strip = [](const std::string& s) {
+      const auto nz = s.find_first_not_of('0');
+      return nz == std::string::npos ? std::string_view{} : std::string_view(s).substr(nz);
+    };
+    const std::string_view x = strip(a), y = strip(b);
+    if (x.size() != y.size()) return x.size() < y.size();
+    if (x != y) return x < y;
+  }
+  return a < b;
+}
+
+std::vector<FrameFile> listFrameFiles(const fs::path& dir, std::string_view extension) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) throw Error(ErrorKind::kNotFound, dir.string(), "directory not found");
+  std::vector<FrameFile> files;
+  for (const auto& entry : fs::directory_iterator(dir, ec)) {
+    if (!entry.is_regular_file(ec)) continue;
+    const std::string name = entry.path().filename().string();
+    if (name.size() <= extension.size() || !name.ends_with(extension)) continue;
+    files.push_back({name.substr(0, name.size() - extension.size()), entry.path()});
+  }
+  if (ec) throw Error(ErrorKind::kIo, dir.string(), "cannot list directory: " + ec.message());
+  std::sort(files.begin(), files.end(), [](const FrameFile& a, const FrameFile& b) { return stemLess(a.stem, b.stem); });
+  return files;
+}
+
+void requireSameStems(const std::vector<FrameFile>& a, const fs::path& dir_a, const std::vector<FrameFile>& b,
+                      const fs::path& dir_b) {
+  std::size_t i = 0;
+  while (i < a.size() && i < b.size() && a[i].stem == b[i].stem) ++i;
+  if (i == a.size() && i == b.size()) return;
+  std::string detail;
+  if (i < a.size() && (i >= b.size() || stemLess(a[i].stem, b[i].stem)))
+    detail = "frame '" + a[i].stem + "' of " + dir_a.string() + " has no file in " + dir_b.string();
+  else
+    detail = "frame '" + b[i].stem + "' of " + dir_b.string() + " has no file in " + dir_a.string();
+  throw Error(ErrorKind::kCorrupt, dir_a.string(),
+              "mismatched frames: " + std::to_string(a.size()) + " files here, " + std::to_string(b.size()) + " in " +
+                  dir_b.string() + "; " + detail);
+}
+
+fs::path findCalibrationFile(const std::string& name, const std::optional<std::string>& calib_dir,
+                             const fs::path& default_dir) {
+  std::error_code ec;
+  if (calib_dir && fs::is_regular_file(fs::path(*calib_dir) / name, ec)) return fs::path(*calib_dir) / name;
+  if (fs::is_regular_file(default_dir / name, ec)) return default_dir / name;
+  std::string looked = (default_dir / name).string();
+  if (calib_dir) looked = (fs::path(*calib_dir) / name).string() + " or " + looked;
+  throw Error(ErrorKind::kNotFound, looked, "calibration file not found (pass --calib DIR holding " + name + ")");
+}
+
+std::vector<std::uint8_t> readFileBytes(const fs::path& path) {
+  requireRegularFile(path);
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(ErrorKind::kIo, path.string(), "cannot open file for reading");
+  in.seekg(0, std::ios::end);
+  const std::streamoff size = in.tellg();
+  if (size < 0) throw Error(ErrorKind::kIo, path.string(), "cannot determine file size");
+  in.seekg(0, std::ios::beg);
+  std::vector<std::uint8_t> bytes(static_cast<std::size_t>(size));
+  if (size > 0 && !in.read(reinterpret_cast<char*>(bytes.data()), size))
+    throw Error(ErrorKind::kIo, path.string(), "read failed");
+  return bytes;
+}
+
+std::vector<std::string> readTextLines(const fs::path& path) {
+  requireRegularFile(path);
+  std::ifstream in(path);
+  if (!in) throw Error(ErrorKind::kIo, path.string(), "cannot open file for reading");
+  std::vector<std::string> lines;
+  std::string line;
+  while (std::getline(in, line)) {
+    while (!line.empty() && (line.back() == '\r' || line.back() == '\n')) line.pop_back();
+    lines.push_back(std::move(line));
+  }
+  if (in.bad()) throw Error(ErrorKind::kIo, path.string(), "read failed");
+  return lines;
+}
+
+std::vector<double> parseNumbers(std::string_view text, const std::string& where) {
+  std::vector<double> values;
+  std::size_t i = 0;
+  const auto isSpace = [](char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n'; };
+  while (i < text.size()) {
+    while (i < text.size() && isSpace(text[i])) ++i;
+    if (i >= text.size()) break;
+    std::size_t j = i;
+    while (j < text.size() && !isSpace(text[j])) ++j;
+    const std::string_view token = text.substr(i, j - i);
+    // from_chars rejects a leading '+', which some writers emit; accept it explicitly.
+    const std::string_view digits = token.front() == '+' ? token.substr(1) : token;
+    double value = 0.0;
+    const auto [end, err] = std::from_chars(digits.data(), digits.data() + digits.size(), value);
+    if (err != std::errc() || end != digits.data() + digits.size())
+      throw Error(ErrorKind::kCorrupt, where, "'" + std::string(token) + "' is not a number");
+    if (!std::isfinite(value)) throw Error(ErrorKind::kCorrupt, where, "non-finite value '" + std::string(token) + "'");
+    values.push_back(value);
+    i = j;
+  }
+  return values;
+}
+
+cv::Mat readImageBgr(const fs::path& path) { return decode(path, cv::IMREAD_COLOR); }
+
+cv::Mat readImageGray8(const fs::path& path) {
+  cv::Mat image = decode(path, cv::IMREAD_UNCHANGED);
+  if (image.type() != CV_8UC1)
+    throw Error(ErrorKind::kCorrupt, path.string(),
+                "label image must be 8-bit single-channel, got " + std::to_string(image.channels()) + " channel(s) of depth " +
+                    std::to_string(image.depth()));
+  return image;
+}
+
+cv::Size imageSize(const fs::path& path) { return decode(path, cv::IMREAD_COLOR).size(); }
+
+}  // namespace semmap

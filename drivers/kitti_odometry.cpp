@@ -1,0 +1,284 @@
+#include "drivers/kitti_odometry.hpp"
+
+#include <cmath>
+#include <system_error>
+
+#include "drivers/dataset_files.hpp"
+#include "drivers/extrinsic.hpp"
+#include "drivers/kitti_calib.hpp"
+#include "drivers/kitti_raw.hpp"
+#include "drivers/kitti_scan.hpp"
+#include "drivers/oxts.hpp"
+#include "pipeline/error.hpp"
+
+namespace semmap {
+namespace fs = std::filesystem;
+
+namespace {
+
+bool isDir(const fs::path& p) {
+  std::error_code ec;
+  return fs::is_directory(p, ec);
+}
+bool isFile(const fs::path& p) {
+  std::error_code ec;
+  return fs::is_regular_file(p, ec);
+}
+
+fs::path normalized(const fs::path& p) {
+  fs::path n = fs::absolute(p).lexically_normal();
+  return n.has_filename() ? n : n.parent_path();
+}
+
+ClassId node(const char* name) {
+  const auto id = ClassSet::defaultSet().find(name);
+  // The default taxonomy always has these nodes; a miss is a programming error in this table.
+  return id ? *id : kIgnored;
+}
+
+struct OdometryEntry {
+  std::size_t number = 0;
+  std::string stem;
+  fs::path scan, labels, image;
+  std::int64_t stamp_ns = 0;
+  std::optional<Pose> pose;
+};
+
+struct Modality {
+  fs::path dir;
+  std::vector<FrameFile> files;
+  bool present = false;
+};
+
+Modality listModality(const fs::path& dir, std::string_view extension) {
+  Modality m;
+  m.dir = dir;
+  m.present = isDir(dir);
+  if (m.present) m.files = listFrameFiles(dir, extension);
+  return m;
+}
+
+std::vector<OdometryEntry> listEntries(const fs::path& sequence) {
+  const Modality scans = listModality(sequence / "velodyne", ".bin");
+  const Modality labels = listModality(sequence / "labels", ".label");
+  const Modality images = listModality(sequence / "image_2", ".png");
+  if (!scans.present && !images.present)
+    throw Error(ErrorKind::kNotFound, sequence.string(), "odometry sequence has neither velodyne/ nor image_2/");
+  if (labels.present && !scans.present)
+    throw Error(ErrorKind::kCorrupt, labels.dir.string(), "labels/ without velodyne/ scans");
+  const Modality& key = scans.present ? scans : images;
+  if (labels.present) requireSameStems(scans.files, scans.dir, labels.files, labels.dir);
+  if (images.present && scans.present) requireSameStems(scans.files, scans.dir, images.files, images.dir);
+  std::vector<OdometryEntry> entries(key.files.size());
+  for (std::size_t i = 0; i < entries.size(); ++i) {
+    const auto number = parseFrameNumber(key.files[i].stem);
+    if (!number) throw Error(ErrorKind::kCorrupt, key.files[i].path.string(), "file name is not a frame number");
+    entries[i].number = *number;
+    entries[i].stem = key.files[i].stem;
+    if (scans.present) entries[i].scan = scans.files[i].path;
+    if (labels.present) entries[i].labels = labels.files[i].path;
+    if (images.present) entries[i].image = images.files[i].path;
+  }
+  return entries;
+}
+
+/// poses.txt beside the scans (SemanticKITTI) or <root>/poses/NN.txt (KITTI odometry); empty if none.
+fs::path findPosesFile(const fs::path& sequence) {
+  if (isFile(sequence / "poses.txt")) return sequence / "poses.txt";
+  const fs::path odometry = sequence.parent_path().parent_path() / "poses" / (sequence.filename().string() + ".txt");
+  if (sequence.parent_path().filename() == "sequences" && isFile(odometry)) return odometry;
+  return {};
+}
+
+template <class T>
+const T& lineFor(const std::vector<T>& lines, const OdometryEntry& e, const fs::path& file) {
+  if (e.number >= lines.size())
+    throw Error(ErrorKind::kCorrupt, file.string(),
+                "has " + std::to_string(lines.size()) + " lines but the sequence has frame " + e.stem);
+  return lines[e.number];
+}
+
+void assignStamps(const fs::path& sequence, std::vector<OdometryEntry>* entries) {
+  const fs::path file = sequence / "times.txt";
+  if (!isFile(file)) return;
+  std::vector<std::string> lines = readTextLines(file);
+  while (!lines.empty() && lines.back().find_first_not_of(" \t") == std::string::npos) lines.pop_back();
+  for (OdometryEntry& e : *entries) {
+    const std::string where = file.string() + ":" + std::to_string(e.number + 1);
+    const std::vector<double> v = parseNumbers(lineFor(lines, e, file), where);
+    if (v.size() != 1 || v[0] < 0.0) throw Error(ErrorKind::kCorrupt, where, "expected one non-negative time [s]");
+    e.stamp_ns = std::llround(v[0] * 1e9);
+  }
+}
+
+void assignOdometryPoses(const fs::path& poses_file, const Eigen::Isometry3d& Tr, std::vector<OdometryEntry>* entries) {
+  const std::vector<Eigen::Isometry3d> poses = readOdometryPoses(poses_file);
+  for (OdometryEntry& e : *entries) {
+    Pose pose;
+    pose.T_world_lidar = lidarPoseFromCameraPose(lineFor(poses, e, poses_file), Tr);
+    pose.source = "poses.txt";
+    e.pose = pose;
+  }
+}
+
+void assignOxtsPoses(const fs::path& oxts_dir, const OpenOptions& options, std::vector<OdometryEntry>* entries) {
+  // calib_imu_to_velo.txt: --calib first, then the date folder above DATE/DATE_drive_NNNN_sync/oxts.
+  const fs::path date_dir = normalized(oxts_dir).parent_path().parent_path();
+  const Eigen::Isometry3d T_velo_imu =
+      readKittiImuToVelo(findCalibrationFile("calib_imu_to_velo.txt", options.calib_dir, date_dir));
+  std::vector<std::size_t> numbers;
+  for (const OdometryEntry& e : *entries) numbers.push_back(e.number);
+  std::vector<Pose> poses = readOxtsPoses(oxts_dir, numbers, options.origin, T_velo_imu);
+  for (std::size_t i = 0; i < entries->size(); ++i) (*entries)[i].pose = std::move(poses[i]);
+}
+
+class OdometrySource final : public FrameSource {
+ public:
+  OdometrySource(SourceInfo info, std::vector<OdometryEntry> entries, CameraModel camera, Eigen::Isometry3d T_camera_lidar)
+      : info_(std::move(info)), entries_(std::move(entries)), camera_(camera), T_camera_lidar_(T_camera_lidar) {}
+
+  const SourceInfo& info() const override { return info_; }
+  std::optional<Pose> pose(std::size_t i) const override { return entry(i).pose; }
+
+  Frame frame(std::size_t i) const override {
+    const OdometryEntry& e = entry(i);
+    Frame frame;
+    frame.id = e.stem;
+    frame.stamp_ns = e.stamp_ns;
+    frame.camera = camera_;
+    frame.T_camera_lidar = T_camera_lidar_;
+    frame.pose = e.pose;
+    if (!e.scan.empty()) frame.points_lidar = readVelodyneScan(e.scan);
+    if (!e.labels.empty()) {
+      const std::vector<std::uint32_t> raw = readSemanticKittiLabels(e.labels, static_cast<std::size_t>(frame.points_lidar.rows()));
+      frame.point_labels.reserve(raw.size());
+      for (const std::uint32_t label : raw) frame.point_labels.push_back(semanticKittiClass(label & 0xFFFFu));
+    }
+    if (!e.image.empty()) {
+      frame.image_bgr = readImageBgr(e.image);
+      frame.camera.width = frame.image_bgr.cols;
+      frame.camera.height = frame.image_bgr.rows;
+    }
+    return frame;
+  }
+
+ private:
+  const OdometryEntry& entry(std::size_t i) const {
+    if (i >= entries_.size())
+      throw Error(ErrorKind::kNotFound, info_.path,
+                  "frame " + std::to_string(i) + " out of range (" + std::to_string(entries_.size()) + " frames)");
+    return entries_[i];
+  }
+
+  SourceInfo info_;
+  std::vector<OdometryEntry> entries_;
+  CameraModel camera_;  // width / height 0 for scan-only sequences; set from each image otherwise
+  Eigen::Isometry3d T_camera_lidar_;
+};
+
+}  // namespace
+
+ClassId semanticKittiClass(std::uint32_t semantic_id) {
+  static const ClassId tarmac = node("tarmac"), pavement = node("pavement"), grass = node("grass"), wall = node("wall"),
+                       foliage = node("foliage"), vehicle = node("vehicle");
+  switch (semantic_id) {
+    case 40: case 44: case 60: return tarmac;
+    case 48: return pavement;
+    case 72: return grass;
+    case 50: case 52: return wall;
+    case 70: case 71: return foliage;
+    case 10: case 13: case 15: case 16: case 18: case 20:
+    case 252: case 256: case 257: case 258: case 259: return vehicle;
+    default: return kIgnored;
+  }
+}
+
+std::vector<Eigen::Isometry3d> readOdometryPoses(const fs::path& path) {
+  std::vector<std::string> lines = readTextLines(path);
+  while (!lines.empty() && lines.back().find_first_not_of(" \t") == std::string::npos) lines.pop_back();
+  std::vector<Eigen::Isometry3d> poses;
+  poses.reserve(lines.size());
+  for (std::size_t i = 0; i < lines.size(); ++i) {
+    const std::string where = path.string() + ":" + std::to_string(i + 1);
+    const std::vector<double> v = parseNumbers(lines[i], where);
+    if (v.size() != 12) throw Error(ErrorKind::kCorrupt, where, "expected 12 numbers (3×4 pose), got " + std::to_string(v.size()));
+    Eigen::Matrix3d R;
+    R << v[0], v[1], v[2], v[4], v[5], v[6], v[8], v[9], v[10];
+    poses.push_back(rigidFromRt(R, Eigen::Vector3d(v[3], v[7], v[11]), where));
+  }
+  return poses;
+}
+
+Eigen::Isometry3d lidarPoseFromCameraPose(const Eigen::Isometry3d& P_world_cam0, const Eigen::Isometry3d& T_cam0_velo) {
+  return T_cam0_velo.inverse() * P_world_cam0 * T_cam0_velo;
+}
+
+bool isOdometrySequence(const fs::path& dir) {
+  return isFile(dir / "calib.txt") && (isDir(dir / "velodyne") || isDir(dir / "image_2"));
+}
+
+fs::path findOdometrySequence(const fs::path& path) {
+  if (isOdometrySequence(path)) return path;
+  const fs::path sequences = path / "sequences";
+  if (!isDir(sequences)) return {};
+  std::vector<fs::path> found;
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(sequences, ec))
+    if (isOdometrySequence(entry.path())) found.push_back(entry.path());
+  if (found.size() > 1) {
+    std::string names;
+    for (const auto& f : found) names.append(" ").append(f.filename().string());
+    throw Error(ErrorKind::kUnsupported, path.string(), "holds several sequences (" + names + " ); open one of sequences/NN");
+  }
+  return found.empty() ? fs::path{} : found.front();
+}
+
+std::unique_ptr<FrameSource> openKittiOdometry(const fs::path& path, const OpenOptions& options) {
+  const fs::path found = findOdometrySequence(path);
+  if (found.empty()) throw Error(ErrorKind::kNotFound, path.string(), "not an odometry sequence (no calib.txt + velodyne/ or image_2/)");
+  const fs::path sequence = normalized(found);
+  std::vector<OdometryEntry> entries = listEntries(sequence);
+  if (entries.empty()) throw Error(ErrorKind::kCorrupt, sequence.string(), "sequence holds no frames");
+
+  const KittiCalibFile calib = KittiCalibFile::read(findCalibrationFile("calib.txt", options.calib_dir, sequence));
+  const SplitProjection P2 = splitProjection(calib.matrix3x4("P2"), calib.sourceName() + " [P2]");
+  const Eigen::Isometry3d Tr = calib.rigid3x4("Tr");
+  CameraModel camera;
+  camera.K = P2.K;
+  Eigen::Isometry3d T_camera_lidar = Eigen::Translation3d(P2.t) * Tr;
+  applyCalibrationOverride(options.extrinsic_file, &camera, &T_camera_lidar);
+
+  assignStamps(sequence, &entries);
+  const fs::path poses_file = findPosesFile(sequence);
+  if (options.oxts_dir)
+    assignOxtsPoses(*options.oxts_dir, options, &entries);
+  else if (!poses_file.empty())
+    assignOdometryPoses(poses_file, Tr, &entries);
+
+  SourceInfo info;
+  info.format = "semantic-kitti";
+  info.path = sequence.string();
+  info.frames = entries.size();
+  const OdometryEntry& first = entries.front();
+  info.has_scans = !first.scan.empty();
+  info.has_point_labels = !first.labels.empty();
+  info.has_images = !first.image.empty();
+  info.has_poses = first.pose.has_value();
+  if (info.has_poses) {
+    info.pose_source = first.pose->source;
+    info.geo_origin = first.pose->enu_origin;
+  }
+  if (info.has_images) {
+    const cv::Size size = imageSize(first.image);
+    info.image_width = size.width;
+    info.image_height = size.height;
+  }
+  if (info.has_scans) info.points_per_scan = static_cast<std::size_t>(readVelodyneScan(first.scan).rows());
+  CameraModel described = camera;
+  described.width = info.image_width;
+  described.height = info.image_height;
+  info.calibration_summary = describeCalibration(described, T_camera_lidar);
+  return std::make_unique<OdometrySource>(std::move(info), std::move(entries), camera, T_camera_lidar);
+}
+
+}  // namespace semmap

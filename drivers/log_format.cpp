@@ -1,0 +1,495 @@
+#include "drivers/log_format.hpp"
+
+#include <array>
+#include <bit>
+#include <cmath>
+#include <cstring>
+#include <opencv2/imgcodecs.hpp>
+#include <system_error>
+#include <vector>
+
+#include "pipeline/error.hpp"
+
+namespace semmap {
+namespace fs = std::filesystem;
+
+static_assert(std::endian::native == std::endian::little, "the semmap log codec assumes a little-endian host");
+
+namespace {
+
+constexpr std::array<char, 8> kMagic = {'S', 'E', 'M', 'M', 'A', 'P', 'L', 'G'};
+constexpr std::uint32_t kVersion = 1;
+constexpr std::uint32_t kFileHeaderSize = 24;    // magic, version, header size, flags, reserved
+constexpr std::uint32_t kRecordHeaderSize = 16;  // tag, u64 size, u32 crc
+constexpr char kInfoTag[4] = {'I', 'N', 'F', 'O'};
+constexpr char kFrameTag[4] = {'F', 'R', 'A', 'M'};
+constexpr char kEndTag[4] = {'E', 'N', 'D', ' '};
+
+// ---- encoding -------------------------------------------------------------------------------
+
+class Encoder {
+ public:
+  template <class T>
+  void put(T value) {
+    static_assert(std::is_trivially_copyable_v<T>);
+    const auto* p = reinterpret_cast<const std::uint8_t*>(&value);
+    bytes_.insert(bytes_.end(), p, p + sizeof(T));
+  }
+  void putBytes(const void* data, std::size_t size) {
+    const auto* p = static_cast<const std::uint8_t*>(data);
+    bytes_.insert(bytes_.end(), p, p + size);
+  }
+  void putString(const std::string& s) {
+    put<std::uint32_t>(static_cast<std::uint32_t>(s.size()));
+    putBytes(s.data(), s.size());
+  }
+  void putBlob(const std::vector<std::uint8_t>& blob) {
+    put<std::uint64_t>(blob.size());
+    putBytes(blob.data(), blob.size());
+  }
+  template <class Matrix>
+  void putMatrix(const Matrix& m) {  // row-major doubles
+    for (int r = 0; r < m.rows(); ++r)
+      for (int c = 0; c < m.cols(); ++c) put<double>(m(r, c));
+  }
+  void putIsometry(const Eigen::Isometry3d& T) { putMatrix(T.matrix()); }
+  void putGeo(const std::optional<GeoPoint>& g) {
+    put<std::uint8_t>(g ? 1 : 0);
+    if (g) {
+      put(g->lat_deg);
+      put(g->lon_deg);
+      put(g->alt_m);
+    }
+  }
+  std::vector<std::uint8_t>& bytes() { return bytes_; }
+
+ private:
+  std::vector<std::uint8_t> bytes_;
+};
+
+class Decoder {
+ public:
+  Decoder(std::span<const std::uint8_t> bytes, std::string where) : bytes_(bytes), where_(std::move(where)) {}
+
+  template <class T>
+  T get(const char* field) {
+    need(sizeof(T), field);
+    T value;
+    std::memcpy(&value, bytes_.data() + pos_, sizeof(T));
+    pos_ += sizeof(T);
+    return value;
+  }
+  std::span<const std::uint8_t> getSpan(std::size_t size, const char* field) {
+    need(size, field);
+    const auto span = bytes_.subspan(pos_, size);
+    pos_ += size;
+    return span;
+  }
+  std::string getString(const char* field) {
+    const auto size = get<std::uint32_t>(field);
+    const auto span = getSpan(size, field);
+    return {reinterpret_cast<const char*>(span.data()), span.size()};
+  }
+  std::span<const std::uint8_t> getBlob(const char* field) {
+    const auto size = get<std::uint64_t>(field);
+    if (size > remaining()) fail(field, "length " + std::to_string(size) + " runs past the record");
+    return getSpan(static_cast<std::size_t>(size), field);
+  }
+  bool getFlag(const char* field) {
+    const auto v = get<std::uint8_t>(field);
+    if (v > 1) fail(field, "flag byte is " + std::to_string(v) + ", expected 0 or 1");
+    return v == 1;
+  }
+  template <int R, int C>
+  Eigen::Matrix<double, R, C> getMatrix(const char* field) {
+    Eigen::Matrix<double, R, C> m;
+    for (int r = 0; r < R; ++r)
+      for (int c = 0; c < C; ++c) m(r, c) = get<double>(field);
+    if (!m.allFinite()) fail(field, "non-finite value");
+    return m;
+  }
+  Eigen::Isometry3d getIsometry(const char* field) {
+    Eigen::Isometry3d T;
+    T.matrix() = getMatrix<4, 4>(field);
+    return T;
+  }
+  std::optional<GeoPoint> getGeo(const char* field) {
+    if (!getFlag(field)) return std::nullopt;
+    GeoPoint g;
+    g.lat_deg = get<double>(field);
+    g.lon_deg = get<double>(field);
+    g.alt_m = get<double>(field);
+    if (!g.isValid()) fail(field, "invalid geodetic point");
+    return g;
+  }
+  std::size_t remaining() const { return bytes_.size() - pos_; }
+  [[noreturn]] void fail(const char* field, const std::string& message) const {
+    throw Error(ErrorKind::kCorrupt, where_, std::string(field) + ": " + message);
+  }
+
+ private:
+  void need(std::size_t size, const char* field) const {
+    if (size > remaining()) fail(field, "record ends early (truncated or wrong sizes)");
+  }
+  std::span<const std::uint8_t> bytes_;
+  std::size_t pos_ = 0;
+  std::string where_;
+};
+
+std::vector<std::uint8_t> encodePng(const cv::Mat& image) {
+  std::vector<std::uint8_t> png;
+  // Level 1: PNG is lossless at every level; logs favour recording speed over size.
+  if (!cv::imencode(".png", image, png, {cv::IMWRITE_PNG_COMPRESSION, 1}))
+    throw Error(ErrorKind::kInternal, "png", "OpenCV failed to encode an image");
+  return png;
+}
+
+cv::Mat decodePng(std::span<const std::uint8_t> png, int expected_type, Decoder& d, const char* field) {
+  cv::Mat image;
+  try {
+    image = cv::imdecode(cv::Mat(1, static_cast<int>(png.size()), CV_8UC1, const_cast<std::uint8_t*>(png.data())),
+                         cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception&) {
+    image.release();
+  }
+  if (image.empty()) d.fail(field, "not a decodable PNG");
+  if (image.type() != expected_type) d.fail(field, "PNG has the wrong channel count / depth");
+  return image;
+}
+
+void encodeInfo(Encoder& e, const SourceInfo& info) {
+  e.putString(info.format);
+  e.putString(info.path);
+  e.put<std::uint8_t>(info.has_images);
+  e.put<std::uint8_t>(info.has_scans);
+  e.put<std::uint8_t>(info.has_point_labels);
+  e.put<std::uint8_t>(info.has_pixel_labels);
+  e.put<std::uint8_t>(info.has_poses);
+  e.putString(info.pose_source);
+  e.putGeo(info.geo_origin);
+  e.putString(info.calibration_summary);
+  e.put<std::uint8_t>(info.true_T_camera_lidar ? 1 : 0);
+  if (info.true_T_camera_lidar) e.putIsometry(*info.true_T_camera_lidar);
+}
+
+/// The recorded source's SourceInfo; frames and sizes are filled from the log itself.
+SourceInfo decodeInfo(Decoder& d) {
+  SourceInfo info;
+  info.recorded_format = d.getString("info.format");
+  info.recorded_path = d.getString("info.path");
+  info.has_images = d.getFlag("info.has_images");
+  info.has_scans = d.getFlag("info.has_scans");
+  info.has_point_labels = d.getFlag("info.has_point_labels");
+  info.has_pixel_labels = d.getFlag("info.has_pixel_labels");
+  info.has_poses = d.getFlag("info.has_poses");
+  info.pose_source = d.getString("info.pose_source");
+  info.geo_origin = d.getGeo("info.geo_origin");
+  info.calibration_summary = d.getString("info.calibration");
+  if (d.getFlag("info.true_T_camera_lidar")) info.true_T_camera_lidar = d.getIsometry("info.true_T_camera_lidar");
+  return info;
+}
+
+void encodeFrame(Encoder& e, const Frame& f) {
+  e.put<std::int64_t>(f.stamp_ns);
+  e.putString(f.id);
+  e.putMatrix(f.camera.K);
+  e.putMatrix(f.camera.distortion);
+  e.put<std::int32_t>(f.camera.width);
+  e.put<std::int32_t>(f.camera.height);
+  e.putIsometry(f.T_camera_lidar);
+  e.put<std::uint8_t>(f.pose ? 1 : 0);
+  if (f.pose) {
+    e.putIsometry(f.pose->T_world_lidar);
+    e.putMatrix(f.pose->covariance);
+    e.putString(f.pose->source);
+    e.putGeo(f.pose->enu_origin);
+  }
+  e.putBlob(f.hasImage() ? encodePng(f.image_bgr) : std::vector<std::uint8_t>{});
+  e.put<std::uint64_t>(static_cast<std::uint64_t>(f.points_lidar.rows()));
+  e.putBytes(f.points_lidar.data(), static_cast<std::size_t>(f.points_lidar.size()) * sizeof(float));
+  e.put<std::uint64_t>(f.point_labels.size());
+  for (const ClassId c : f.point_labels) e.put<std::uint8_t>(c.value);
+  e.putBlob(f.pixel_labels.empty() ? std::vector<std::uint8_t>{} : encodePng(f.pixel_labels));
+}
+
+Frame decodeFrame(Decoder& d) {
+  Frame f;
+  f.stamp_ns = d.get<std::int64_t>("stamp_ns");
+  f.id = d.getString("id");
+  f.camera.K = d.getMatrix<3, 3>("camera.K");
+  f.camera.distortion = d.getMatrix<5, 1>("camera.distortion");
+  f.camera.width = d.get<std::int32_t>("camera.width");
+  f.camera.height = d.get<std::int32_t>("camera.height");
+  if (f.camera.width < 0 || f.camera.height < 0) d.fail("camera", "negative image size");
+  f.T_camera_lidar = d.getIsometry("T_camera_lidar");
+  if (d.getFlag("pose")) {
+    Pose pose;
+    pose.T_world_lidar = d.getIsometry("pose.T_world_lidar");
+    pose.covariance = d.getMatrix<6, 6>("pose.covariance");
+    pose.source = d.getString("pose.source");
+    pose.enu_origin = d.getGeo("pose.enu_origin");
+    f.pose = std::move(pose);
+  }
+  if (const auto png = d.getBlob("image"); !png.empty()) f.image_bgr = decodePng(png, CV_8UC3, d, "image");
+  const auto n = d.get<std::uint64_t>("points.count");
+  if (n > d.remaining() / (4 * sizeof(float))) d.fail("points", "count " + std::to_string(n) + " runs past the record");
+  const auto points = d.getSpan(static_cast<std::size_t>(n) * 4 * sizeof(float), "points");
+  f.points_lidar.resize(static_cast<Eigen::Index>(n), 4);
+  if (n > 0) std::memcpy(f.points_lidar.data(), points.data(), points.size());
+  if (!f.points_lidar.allFinite()) d.fail("points", "NaN or infinite value");
+  const auto labels = d.get<std::uint64_t>("point_labels.count");
+  if (labels != 0 && labels != n) d.fail("point_labels", std::to_string(labels) + " labels for " + std::to_string(n) + " points");
+  const auto label_bytes = d.getSpan(static_cast<std::size_t>(labels), "point_labels");
+  f.point_labels.reserve(label_bytes.size());
+  for (const std::uint8_t v : label_bytes) f.point_labels.emplace_back(v);
+  if (const auto png = d.getBlob("pixel_labels"); !png.empty()) {
+    f.pixel_labels = decodePng(png, CV_8UC1, d, "pixel_labels");
+    if (f.hasImage() && f.pixel_labels.size() != f.image_bgr.size()) d.fail("pixel_labels", "size differs from the image");
+  }
+  if (d.remaining() != 0) d.fail("frame", std::to_string(d.remaining()) + " unexpected bytes after the last field");
+  return f;
+}
+
+void validateForLog(const Frame& f) {
+  const std::string where = "frame '" + f.id + "'";
+  if (f.hasImage() && f.image_bgr.type() != CV_8UC3)
+    throw Error(ErrorKind::kInvalidArgument, where + " image_bgr", "must be 8-bit 3-channel BGR");
+  if (!f.pixel_labels.empty()) {
+    if (f.pixel_labels.type() != CV_8UC1)
+      throw Error(ErrorKind::kInvalidArgument, where + " pixel_labels", "must be CV_8UC1");
+    if (f.hasImage() && f.pixel_labels.size() != f.image_bgr.size())
+      throw Error(ErrorKind::kInvalidArgument, where + " pixel_labels", "size differs from the image");
+  }
+  if (!f.point_labels.empty() && f.point_labels.size() != static_cast<std::size_t>(f.points_lidar.rows()))
+    throw Error(ErrorKind::kInvalidArgument, where + " point_labels", "count differs from the points");
+  if (!f.points_lidar.allFinite()) throw Error(ErrorKind::kInvalidArgument, where + " points_lidar", "NaN or infinite value");
+}
+
+// ---- reading --------------------------------------------------------------------------------
+
+struct RecordHeader {
+  char tag[4];
+  std::uint64_t size = 0;
+  std::uint32_t crc = 0;
+  std::uint64_t payload_offset = 0;
+};
+
+class LogFile {
+ public:
+  explicit LogFile(const fs::path& path) : path_(path), in_(path, std::ios::binary) {
+    if (!in_) throw Error(ErrorKind::kIo, path.string(), "cannot open log for reading");
+    std::error_code ec;
+    size_ = fs::file_size(path, ec);
+    if (ec) throw Error(ErrorKind::kIo, path.string(), "cannot determine size: " + ec.message());
+  }
+
+  void readExact(std::uint64_t offset, void* out, std::size_t size, const std::string& what) {
+    if (offset + size > size_) throw Error(ErrorKind::kCorrupt, path_.string(), what + " runs past the end of the file (truncated)");
+    in_.seekg(static_cast<std::streamoff>(offset));
+    if (!in_.read(static_cast<char*>(out), static_cast<std::streamsize>(size)))
+      throw Error(ErrorKind::kIo, path_.string(), "read failed at byte " + std::to_string(offset));
+  }
+
+  RecordHeader readRecordHeader(std::uint64_t offset) {
+    std::uint8_t raw[kRecordHeaderSize];
+    readExact(offset, raw, sizeof raw, "record header at byte " + std::to_string(offset));
+    RecordHeader h;
+    std::memcpy(h.tag, raw, 4);
+    std::memcpy(&h.size, raw + 4, 8);
+    std::memcpy(&h.crc, raw + 12, 4);
+    h.payload_offset = offset + kRecordHeaderSize;
+    if (h.size > size_ - std::min(size_, h.payload_offset))
+      throw Error(ErrorKind::kCorrupt, path_.string(),
+                  "record '" + std::string(h.tag, 4) + "' at byte " + std::to_string(offset) + " announces " +
+                      std::to_string(h.size) + " bytes but the file ends first (truncated)");
+    return h;
+  }
+
+  std::vector<std::uint8_t> readPayload(const RecordHeader& h) {
+    std::vector<std::uint8_t> payload(static_cast<std::size_t>(h.size));
+    readExact(h.payload_offset, payload.data(), payload.size(), "record payload");
+    if (crc32(payload) != h.crc)
+      throw Error(ErrorKind::kCorrupt, path_.string(),
+                  "CRC mismatch in record '" + std::string(h.tag, 4) + "' at byte " +
+                      std::to_string(h.payload_offset - kRecordHeaderSize) + " (corrupted log)");
+    return payload;
+  }
+
+  std::uint64_t size() const { return size_; }
+  const fs::path& path() const { return path_; }
+
+ private:
+  fs::path path_;
+  std::ifstream in_;
+  std::uint64_t size_ = 0;
+};
+
+Frame readFrameRecord(LogFile& file, const RecordHeader& header, std::size_t index) {
+  const std::vector<std::uint8_t> payload = file.readPayload(header);
+  Decoder d(payload, file.path().string() + " frame record " + std::to_string(index));
+  return decodeFrame(d);
+}
+
+bool tagIs(const RecordHeader& h, const char tag[4]) { return std::memcmp(h.tag, tag, 4) == 0; }
+
+class SemmapLogSource final : public FrameSource {
+ public:
+  SemmapLogSource(fs::path path, SourceInfo info, std::vector<RecordHeader> frames)
+      : path_(std::move(path)), info_(std::move(info)), frames_(std::move(frames)) {}
+  const SourceInfo& info() const override { return info_; }
+
+  Frame frame(std::size_t i) const override {
+    if (i >= frames_.size())
+      throw Error(ErrorKind::kNotFound, path_.string(),
+                  "frame " + std::to_string(i) + " out of range (" + std::to_string(frames_.size()) + " frames)");
+    LogFile file(path_);  // one stream per call: frame() may run on several threads at once
+    return readFrameRecord(file, frames_[i], i);
+  }
+
+ private:
+  fs::path path_;
+  SourceInfo info_;
+  std::vector<RecordHeader> frames_;
+};
+
+}  // namespace
+
+std::uint32_t crc32(std::span<const std::uint8_t> bytes, std::uint32_t crc) {
+  static const auto table = [] {
+    std::array<std::uint32_t, 256> t{};
+    for (std::uint32_t i = 0; i < 256; ++i) {
+      std::uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = (c & 1u) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+      t[i] = c;
+    }
+    return t;
+  }();
+  crc = ~crc;
+  for (const std::uint8_t b : bytes) crc = table[(crc ^ b) & 0xFFu] ^ (crc >> 8);
+  return ~crc;
+}
+
+bool isSemmapLog(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::array<char, 8> magic{};
+  return in.read(magic.data(), magic.size()) && magic == kMagic;
+}
+
+LogWriter::LogWriter(const fs::path& path, const SourceInfo& recorded)
+    : path_(path), partial_(fs::path(path.string() + ".partial")) {
+  out_.open(partial_, std::ios::binary | std::ios::trunc);
+  if (!out_) throw Error(ErrorKind::kIo, partial_.string(), "cannot create log file");
+  Encoder header;
+  header.putBytes(kMagic.data(), kMagic.size());
+  header.put<std::uint32_t>(kVersion);
+  header.put<std::uint32_t>(kFileHeaderSize);
+  header.put<std::uint32_t>(0);  // flags
+  header.put<std::uint32_t>(0);  // reserved
+  out_.write(reinterpret_cast<const char*>(header.bytes().data()), static_cast<std::streamsize>(header.bytes().size()));
+  Encoder info;
+  encodeInfo(info, recorded);
+  writeRecord(kInfoTag, info.bytes());
+}
+
+LogWriter::~LogWriter() {
+  if (closed_) return;
+  out_.close();
+  std::error_code ec;
+  fs::remove(partial_, ec);
+}
+
+void LogWriter::writeRecord(const char tag[4], const std::vector<std::uint8_t>& payload) {
+  Encoder header;
+  header.putBytes(tag, 4);
+  header.put<std::uint64_t>(payload.size());
+  header.put<std::uint32_t>(crc32(payload));
+  out_.write(reinterpret_cast<const char*>(header.bytes().data()), static_cast<std::streamsize>(header.bytes().size()));
+  out_.write(reinterpret_cast<const char*>(payload.data()), static_cast<std::streamsize>(payload.size()));
+  if (!out_) throw Error(ErrorKind::kIo, partial_.string(), "write failed (disk full?)");
+}
+
+void LogWriter::append(const Frame& frame) {
+  if (closed_) throw Error(ErrorKind::kConflict, path_.string(), "log already closed");
+  validateForLog(frame);
+  Encoder e;
+  encodeFrame(e, frame);
+  writeRecord(kFrameTag, e.bytes());
+  ++frames_;
+}
+
+void LogWriter::close() {
+  if (closed_) return;
+  Encoder end;
+  end.put<std::uint64_t>(frames_);
+  writeRecord(kEndTag, end.bytes());
+  out_.flush();
+  out_.close();
+  if (!out_) throw Error(ErrorKind::kIo, partial_.string(), "write failed on close");
+  std::error_code ec;
+  fs::rename(partial_, path_, ec);
+  if (ec) throw Error(ErrorKind::kIo, path_.string(), "cannot move the finished log into place: " + ec.message());
+  closed_ = true;
+}
+
+std::unique_ptr<FrameSource> openSemmapLog(const fs::path& path) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) throw Error(ErrorKind::kNotFound, path.string(), "log file not found");
+  LogFile file(path);
+  std::uint8_t header[kFileHeaderSize];
+  if (file.size() < kFileHeaderSize) throw Error(ErrorKind::kCorrupt, path.string(), "too short for a semmap log header");
+  file.readExact(0, header, sizeof header, "file header");
+  if (std::memcmp(header, kMagic.data(), kMagic.size()) != 0)
+    throw Error(ErrorKind::kCorrupt, path.string(), "not a semmap log (bad magic)");
+  std::uint32_t version = 0, header_size = 0;
+  std::memcpy(&version, header + 8, 4);
+  std::memcpy(&header_size, header + 12, 4);
+  if (version != kVersion)
+    throw Error(ErrorKind::kUnsupported, path.string(),
+                "log version " + std::to_string(version) + " (this build reads version " + std::to_string(kVersion) + ")");
+  if (header_size < kFileHeaderSize || header_size > file.size())
+    throw Error(ErrorKind::kCorrupt, path.string(), "bad header size " + std::to_string(header_size));
+
+  std::uint64_t offset = header_size;
+  const RecordHeader info_header = file.readRecordHeader(offset);
+  if (!tagIs(info_header, kInfoTag)) throw Error(ErrorKind::kCorrupt, path.string(), "first record is not INFO");
+  const std::vector<std::uint8_t> info_payload = file.readPayload(info_header);
+  Decoder info_decoder(info_payload, path.string() + " INFO record");
+  SourceInfo info = decodeInfo(info_decoder);
+  offset = info_header.payload_offset + info_header.size;
+
+  std::vector<RecordHeader> frames;
+  std::optional<std::uint64_t> end_count;
+  while (offset < file.size()) {
+    const RecordHeader h = file.readRecordHeader(offset);
+    offset = h.payload_offset + h.size;
+    if (tagIs(h, kFrameTag)) {
+      frames.push_back(h);
+    } else if (tagIs(h, kEndTag)) {
+      const std::vector<std::uint8_t> payload = file.readPayload(h);
+      Decoder d(payload, path.string() + " END record");
+      end_count = d.get<std::uint64_t>("frame_count");
+      if (offset != file.size()) throw Error(ErrorKind::kCorrupt, path.string(), "bytes after the END record");
+    } else {
+      throw Error(ErrorKind::kCorrupt, path.string(),
+                  "unknown record tag at byte " + std::to_string(h.payload_offset - kRecordHeaderSize));
+    }
+  }
+  if (!end_count) throw Error(ErrorKind::kCorrupt, path.string(), "no END record (truncated, or the recording was interrupted)");
+  if (*end_count != frames.size())
+    throw Error(ErrorKind::kCorrupt, path.string(),
+                "END record counts " + std::to_string(*end_count) + " frames but the log holds " + std::to_string(frames.size()));
+
+  info.format = "semmap-log";
+  info.path = path.string();
+  info.frames = frames.size();
+  if (!frames.empty()) {
+    // Sizes of the first frame, as every source reports them (this also checks its CRC early).
+    const Frame first = readFrameRecord(file, frames.front(), 0);
+    info.image_width = first.image_bgr.cols;
+    info.image_height = first.image_bgr.rows;
+    info.points_per_scan = static_cast<std::size_t>(first.points_lidar.rows());
+  }
+  return std::make_unique<SemmapLogSource>(path, std::move(info), std::move(frames));
+}
+
+}  // namespace semmap

@@ -1,0 +1,176 @@
+#include "drivers/sim/primitives.hpp"
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+#include <limits>
+
+namespace semmap::sim {
+
+Eigen::Vector3d Primitive::toLocal(const Eigen::Vector3d& p_world) const {
+  return dirToLocal(p_world - centre);
+}
+
+Eigen::Vector3d Primitive::dirToLocal(const Eigen::Vector3d& d) const {
+  return {cos_yaw * d.x() + sin_yaw * d.y(), -sin_yaw * d.x() + cos_yaw * d.y(), d.z()};
+}
+
+Eigen::Vector3d Primitive::dirToWorld(const Eigen::Vector3d& d) const {
+  return {cos_yaw * d.x() - sin_yaw * d.y(), sin_yaw * d.x() + cos_yaw * d.y(), d.z()};
+}
+
+Eigen::Vector3d Primitive::boundsMin() const {
+  if (shape == Shape::kQuad) {
+    Eigen::Vector3d lo = vertex[0];
+    for (const auto& v : vertex) lo = lo.cwiseMin(v);
+    return lo;
+  }
+  // Extent of a yaw-rotated box (an ellipsoid lies inside its box).
+  const double ex = std::abs(cos_yaw) * half.x() + std::abs(sin_yaw) * half.y();
+  const double ey = std::abs(sin_yaw) * half.x() + std::abs(cos_yaw) * half.y();
+  return centre - Eigen::Vector3d(ex, ey, half.z());
+}
+
+Eigen::Vector3d Primitive::boundsMax() const {
+  if (shape == Shape::kQuad) {
+    Eigen::Vector3d hi = vertex[0];
+    for (const auto& v : vertex) hi = hi.cwiseMax(v);
+    return hi;
+  }
+  const double ex = std::abs(cos_yaw) * half.x() + std::abs(sin_yaw) * half.y();
+  const double ey = std::abs(sin_yaw) * half.x() + std::abs(cos_yaw) * half.y();
+  return centre + Eigen::Vector3d(ex, ey, half.z());
+}
+
+namespace {
+
+Primitive makeOriented(Shape shape, const Eigen::Vector3d& centre, const Eigen::Vector3d& half, double yaw_rad,
+                       Material material) {
+  assert((half.array() > 0.0).all());
+  Primitive p;
+  p.shape = shape;
+  p.material = material;
+  p.centre = centre;
+  p.half = half;
+  p.cos_yaw = std::cos(yaw_rad);
+  p.sin_yaw = std::sin(yaw_rad);
+  return p;
+}
+
+std::optional<Hit> intersectBox(const Primitive& box, const Ray& ray, double t_min, double t_max) {
+  const Eigen::Vector3d o = box.toLocal(ray.origin);
+  const Eigen::Vector3d d = box.dirToLocal(ray.dir);
+  double t_near = -std::numeric_limits<double>::infinity();
+  double t_far = std::numeric_limits<double>::infinity();
+  int near_axis = -1;
+  for (int a = 0; a < 3; ++a) {
+    if (std::abs(d[a]) < 1e-12) {
+      if (std::abs(o[a]) > box.half[a]) return std::nullopt;  // parallel and outside the slab
+      continue;
+    }
+    double t0 = (-box.half[a] - o[a]) / d[a];
+    double t1 = (box.half[a] - o[a]) / d[a];
+    if (t0 > t1) std::swap(t0, t1);
+    if (t0 > t_near) {
+      t_near = t0;
+      near_axis = a;
+    }
+    t_far = std::min(t_far, t1);
+    if (t_near > t_far) return std::nullopt;
+  }
+  if (near_axis < 0 || t_near <= t_min || t_near >= t_max) return std::nullopt;
+  Hit hit;
+  hit.t = t_near;
+  Eigen::Vector3d n_local = Eigen::Vector3d::Zero();
+  n_local[near_axis] = d[near_axis] > 0 ? -1.0 : 1.0;  // the face the ray enters through
+  hit.face = 2 * near_axis + (n_local[near_axis] > 0 ? 0 : 1);
+  hit.normal = box.dirToWorld(n_local);
+  const Eigen::Vector3d p = o + t_near * d;
+  const double z_world = box.centre.z() + p.z();
+  switch (near_axis) {
+    case 0: hit.uv = {p.y(), z_world}; break;
+    case 1: hit.uv = {p.x() + box.u_offset, z_world}; break;
+    default: hit.uv = {p.x() + box.u_offset, p.y()}; break;
+  }
+  return hit;
+}
+
+std::optional<Hit> intersectEllipsoid(const Primitive& e, const Ray& ray, double t_min, double t_max) {
+  // Scale the local frame so the ellipsoid becomes the unit sphere; t is unchanged by it.
+  const Eigen::Vector3d o = e.toLocal(ray.origin).cwiseQuotient(e.half);
+  const Eigen::Vector3d d = e.dirToLocal(ray.dir).cwiseQuotient(e.half);
+  const double a = d.squaredNorm();
+  const double b = o.dot(d);
+  const double c = o.squaredNorm() - 1.0;
+  if (c <= 0.0) return std::nullopt;  // origin inside
+  const double disc = b * b - a * c;
+  if (disc < 0.0) return std::nullopt;
+  const double t = (-b - std::sqrt(disc)) / a;
+  if (t <= t_min || t >= t_max) return std::nullopt;
+  Hit hit;
+  hit.t = t;
+  const Eigen::Vector3d p_unit = o + t * d;
+  hit.normal = e.dirToWorld(p_unit.cwiseQuotient(e.half)).normalized();
+  hit.uv = {std::atan2(p_unit.y(), p_unit.x()) * e.half.x(), p_unit.z() * e.half.z()};
+  return hit;
+}
+
+std::optional<Hit> intersectQuad(const Primitive& q, const Ray& ray, double t_min, double t_max) {
+  const double denom = q.normal.dot(ray.dir);
+  if (std::abs(denom) < 1e-12) return std::nullopt;
+  const double t = q.normal.dot(q.vertex[0] - ray.origin) / denom;
+  if (t <= t_min || t >= t_max) return std::nullopt;
+  const Eigen::Vector3d p = ray.at(t);
+  for (int k = 0; k < 4; ++k) {
+    const Eigen::Vector3d& a = q.vertex[k];
+    const Eigen::Vector3d& b = q.vertex[(k + 1) % 4];
+    if ((b - a).cross(p - a).dot(q.normal) < 0.0) return std::nullopt;
+  }
+  Hit hit;
+  hit.t = t;
+  hit.normal = denom < 0.0 ? q.normal : Eigen::Vector3d(-q.normal);
+  const Eigen::Vector3d r = p - q.vertex[0];
+  hit.uv = q.uv0 + Eigen::Vector2d(r.dot(q.u_axis), r.dot(q.v_axis));
+  return hit;
+}
+
+}  // namespace
+
+Primitive makeBox(const Eigen::Vector3d& centre, const Eigen::Vector3d& half, double yaw_rad, Material material) {
+  return makeOriented(Shape::kBox, centre, half, yaw_rad, material);
+}
+
+Primitive makeEllipsoid(const Eigen::Vector3d& centre, const Eigen::Vector3d& radii, double yaw_rad,
+                        Material material) {
+  return makeOriented(Shape::kEllipsoid, centre, radii, yaw_rad, material);
+}
+
+Primitive makeQuad(const std::array<Eigen::Vector3d, 4>& vertices, Material material, const Eigen::Vector3d& u_axis,
+                   const Eigen::Vector3d& v_axis, const Eigen::Vector2d& uv0) {
+  Primitive q;
+  q.shape = Shape::kQuad;
+  q.material = material;
+  q.vertex = vertices;
+  // Newell's normal: robust for any planar polygon, oriented by the vertex order.
+  Eigen::Vector3d n = Eigen::Vector3d::Zero();
+  for (int k = 0; k < 4; ++k) n += vertices[k].cross(vertices[(k + 1) % 4]);
+  assert(n.norm() > 1e-12);
+  q.normal = n.normalized();
+  q.u_axis = u_axis;
+  q.v_axis = v_axis;
+  q.uv0 = uv0;
+  const Eigen::Vector3d lo = q.boundsMin(), hi = q.boundsMax();
+  q.centre = 0.5 * (lo + hi);
+  return q;
+}
+
+std::optional<Hit> intersect(const Primitive& primitive, const Ray& ray, double t_min, double t_max) {
+  switch (primitive.shape) {
+    case Shape::kQuad: return intersectQuad(primitive, ray, t_min, t_max);
+    case Shape::kBox: return intersectBox(primitive, ray, t_min, t_max);
+    case Shape::kEllipsoid: return intersectEllipsoid(primitive, ray, t_min, t_max);
+  }
+  return std::nullopt;
+}
+
+}  // namespace semmap::sim

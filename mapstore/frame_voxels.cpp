@@ -1,0 +1,268 @@
+#include "mapstore/frame_voxels.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstring>
+#include <map>
+#include <unordered_map>
+#include <unordered_set>
+
+#include "mapstore/fusion.hpp"
+#include "pipeline/error.hpp"
+
+namespace semmap {
+namespace {
+
+constexpr std::uint32_t kMagic = 0x56464d53;  // "SMFV"
+constexpr std::uint8_t kVersion = 1;
+constexpr std::size_t kHeaderBytes = 4 + 1 + 1 + 2 + 24 + 4 + 12 + 4;
+constexpr std::size_t kVoxelBytes = 6 + 1 + 6;
+
+/// Keeps the three most probable leaves of a mean posterior, quantised to 1/255.
+void quantiseTop3(std::span<const float> mean, VoxelObservation& v) {
+  std::array<std::uint8_t, kMaxMapClasses> order{};
+  for (std::size_t c = 0; c < mean.size(); ++c) order[c] = static_cast<std::uint8_t>(c);
+  const std::size_t keep = std::min<std::size_t>(3, mean.size());
+  std::partial_sort(order.begin(), order.begin() + keep, order.begin() + mean.size(),
+                    [&](std::uint8_t a, std::uint8_t b) { return mean[a] > mean[b] || (mean[a] == mean[b] && a < b); });
+  for (std::size_t i = 0; i < keep; ++i) {
+    v.cls[i] = order[i];
+    v.prob[i] = static_cast<std::uint8_t>(std::lround(std::clamp(mean[order[i]], 0.0f, 1.0f) * 255.0f));
+  }
+}
+
+class Writer {
+ public:
+  explicit Writer(std::vector<std::uint8_t>& out) : out_(out) {}
+  template <typename T>
+  void put(T v) {
+    const std::size_t at = out_.size();
+    out_.resize(at + sizeof(T));
+    std::memcpy(out_.data() + at, &v, sizeof(T));
+  }
+
+ private:
+  std::vector<std::uint8_t>& out_;
+};
+
+class Reader {
+ public:
+  Reader(std::span<const std::uint8_t> in, const std::string& where) : in_(in), where_(where) {}
+  template <typename T>
+  T get() {
+    if (pos_ + sizeof(T) > in_.size()) throw Error(ErrorKind::kCorrupt, where_, "frame record truncated");
+    T v;
+    std::memcpy(&v, in_.data() + pos_, sizeof(T));
+    pos_ += sizeof(T);
+    return v;
+  }
+  std::size_t remaining() const { return in_.size() - pos_; }
+
+ private:
+  std::span<const std::uint8_t> in_;
+  const std::string& where_;
+  std::size_t pos_ = 0;
+};
+
+}  // namespace
+
+void VoxelObservation::posterior(std::span<float> out) const {
+  const std::size_t k = out.size();
+  double kept = 0;
+  std::size_t kept_classes = 0;
+  for (int i = 0; i < 3; ++i)
+    if (cls[i] < k) {
+      kept += prob[i] / 255.0;
+      ++kept_classes;
+    }
+  const float rest = k > kept_classes ? static_cast<float>(std::max(0.0, 1.0 - kept) / double(k - kept_classes)) : 0.0f;
+  std::fill(out.begin(), out.end(), rest);
+  for (int i = 0; i < 3; ++i)
+    if (cls[i] < k) out[cls[i]] = prob[i] / 255.0f;
+}
+
+FrameVoxels aggregateScan(const LabelledScan& scan, const Eigen::Isometry3d& T_map_lidar, const VoxelGrid& grid,
+                          std::size_t num_classes, const AggregateOptions& options) {
+  const std::size_t n = static_cast<std::size_t>(scan.points_lidar.rows());
+  if (num_classes < 1 || num_classes > kMaxMapClasses)
+    throw Error(ErrorKind::kUnsupported, "classes", "a map holds 1.." + std::to_string(kMaxMapClasses) + " leaf classes");
+  if (scan.class_id.size() != n || static_cast<std::size_t>(scan.posterior.rows()) != n)
+    throw Error(ErrorKind::kInvalidArgument, "scan " + scan.frame_id,
+                "points, class ids and posterior rows differ in number");
+  if (n > 0 && static_cast<std::size_t>(scan.posterior.cols()) != num_classes)
+    throw Error(ErrorKind::kInvalidArgument, "scan " + scan.frame_id + " posterior",
+                "has " + std::to_string(scan.posterior.cols()) + " columns, the map has " +
+                    std::to_string(num_classes) + " leaf classes");
+  if (!(options.max_range_m > options.min_range_m && options.min_range_m >= 0))
+    throw Error(ErrorKind::kInvalidArgument, "max_range_m", "must exceed min_range_m >= 0");
+  if (options.max_range_m / grid.resolution_m() >= 32000.0)
+    throw Error(ErrorKind::kInvalidArgument, "max_range_m", "too long for the voxel size (32000 voxels at most)");
+
+  FrameVoxels frame;
+  frame.sensor_enu = T_map_lidar.translation();
+  frame.ray_cast = options.ray_cast;
+  frame.max_range_m = static_cast<float>(options.max_range_m);
+
+  std::unordered_map<std::uint64_t, std::uint32_t> slot_of;
+  slot_of.reserve(n);
+  std::vector<std::uint64_t> codes;
+  std::vector<float> sums;  // slot-major, num_classes each
+  std::vector<std::uint32_t> counts;
+  const double min_r2 = options.min_range_m * options.min_range_m, max_r2 = options.max_range_m * options.max_range_m;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3d p_lidar = scan.points_lidar.row(static_cast<Eigen::Index>(i)).head<3>().cast<double>();
+    const double r2 = p_lidar.squaredNorm();
+    if (!(r2 >= min_r2 && r2 <= max_r2)) continue;
+    const auto post = scan.posterior.row(static_cast<Eigen::Index>(i));
+    if (!post.allFinite()) continue;
+    VoxelIndex g;
+    if (!grid.indexOf(T_map_lidar * p_lidar, &g)) continue;
+    const std::uint64_t code = VoxelGrid::pack(g);
+    auto [it, inserted] = slot_of.try_emplace(code, static_cast<std::uint32_t>(codes.size()));
+    if (inserted) {
+      codes.push_back(code);
+      counts.push_back(0);
+      sums.resize(sums.size() + num_classes, 0.0f);
+    }
+    float* sum = &sums[std::size_t(it->second) * num_classes];
+    for (std::size_t c = 0; c < num_classes; ++c) sum[c] += post(static_cast<Eigen::Index>(c));
+    ++counts[it->second];
+    ++frame.points_used;
+  }
+
+  std::vector<std::uint32_t> order(codes.size());
+  for (std::uint32_t s = 0; s < order.size(); ++s) order[s] = s;
+  std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) { return codes[a] < codes[b]; });
+  frame.voxels.reserve(order.size());
+  std::vector<float> mean(num_classes);
+  for (std::uint32_t s : order) {
+    VoxelObservation v;
+    v.index = VoxelGrid::unpack(codes[s]);
+    v.points = static_cast<std::uint8_t>(std::min<std::uint32_t>(counts[s], 255));
+    for (std::size_t c = 0; c < num_classes; ++c) mean[c] = sums[s * num_classes + c] / float(counts[s]);
+    quantiseTop3(mean, v);
+    frame.voxels.push_back(v);
+  }
+  return frame;
+}
+
+std::vector<std::uint8_t> encode(const FrameVoxels& frame) {
+  std::vector<std::uint8_t> out;
+  out.reserve(kHeaderBytes + frame.voxels.size() * kVoxelBytes);
+  Writer w(out);
+  w.put(kMagic);
+  w.put(kVersion);
+  w.put<std::uint8_t>(frame.ray_cast ? 1 : 0);
+  w.put<std::uint16_t>(0);
+  for (int a = 0; a < 3; ++a) w.put(frame.sensor_enu[a]);
+  w.put(frame.max_range_m);
+  // Voxels are stored relative to a reference voxel so that int16 offsets suffice.
+  const VoxelIndex ref = frame.voxels.empty() ? VoxelIndex::Zero() : frame.voxels.front().index;
+  for (int a = 0; a < 3; ++a) w.put<std::int32_t>(ref[a]);
+  w.put<std::uint32_t>(static_cast<std::uint32_t>(frame.voxels.size()));
+  for (const auto& v : frame.voxels) {
+    for (int a = 0; a < 3; ++a) {
+      const int d = v.index[a] - ref[a];
+      if (d < -32768 || d > 32767)
+        throw Error(ErrorKind::kInvalidArgument, "frame", "voxels span more than 32767 voxels");
+      w.put<std::int16_t>(static_cast<std::int16_t>(d));
+    }
+    w.put(v.points);
+    for (int i = 0; i < 3; ++i) {
+      w.put(v.cls[i]);
+      w.put(v.prob[i]);
+    }
+  }
+  return out;
+}
+
+FrameVoxels decode(std::span<const std::uint8_t> blob, const std::string& where) {
+  Reader r(blob, where);
+  if (r.get<std::uint32_t>() != kMagic) throw Error(ErrorKind::kCorrupt, where, "not a semmap frame record");
+  const auto version = r.get<std::uint8_t>();
+  if (version != kVersion)
+    throw Error(ErrorKind::kUnsupported, where, "frame record version " + std::to_string(version));
+  FrameVoxels f;
+  f.ray_cast = r.get<std::uint8_t>() != 0;
+  r.get<std::uint16_t>();
+  for (int a = 0; a < 3; ++a) f.sensor_enu[a] = r.get<double>();
+  f.max_range_m = r.get<float>();
+  VoxelIndex ref;
+  for (int a = 0; a < 3; ++a) ref[a] = r.get<std::int32_t>();
+  const auto count = r.get<std::uint32_t>();
+  if (!f.sensor_enu.allFinite() || !std::isfinite(f.max_range_m) || r.remaining() != std::size_t(count) * kVoxelBytes)
+    throw Error(ErrorKind::kCorrupt, where, "frame record header and size disagree");
+  f.voxels.resize(count);
+  for (auto& v : f.voxels) {
+    for (int a = 0; a < 3; ++a) v.index[a] = ref[a] + r.get<std::int16_t>();
+    v.points = r.get<std::uint8_t>();
+    for (int i = 0; i < 3; ++i) {
+      v.cls[i] = r.get<std::uint8_t>();
+      v.prob[i] = r.get<std::uint8_t>();
+    }
+  }
+  return f;
+}
+
+std::vector<std::uint64_t> freeVoxels(const FrameVoxels& frame, double resolution_m) {
+  std::vector<std::uint64_t> free;
+  if (!frame.ray_cast || frame.voxels.empty()) return free;
+  std::unordered_set<std::uint64_t> occupied;
+  occupied.reserve(frame.voxels.size() * 2);
+  for (const auto& v : frame.voxels) occupied.insert(VoxelGrid::pack(v.index));
+  std::unordered_set<std::uint64_t> seen;
+  seen.reserve(frame.voxels.size() * 64);
+  const Eigen::Vector3d start = frame.sensor_enu / resolution_m;  // in voxel units
+  const VoxelIndex start_voxel = start.array().floor().cast<int>();
+  for (const auto& v : frame.voxels) {
+    // Amanatides & Woo: step through the voxels the segment start → endpoint centre crosses.
+    const Eigen::Vector3d end = v.index.cast<double>().array() + 0.5;
+    const Eigen::Vector3d d = end - start;
+    VoxelIndex cur = start_voxel, step;
+    Eigen::Vector3d t_max, t_delta;
+    for (int a = 0; a < 3; ++a) {
+      step[a] = d[a] > 0 ? 1 : (d[a] < 0 ? -1 : 0);
+      if (step[a] == 0) {
+        t_max[a] = t_delta[a] = std::numeric_limits<double>::infinity();
+      } else {
+        const double boundary = step[a] > 0 ? std::floor(start[a]) + 1.0 : std::floor(start[a]);
+        t_max[a] = (boundary - start[a]) / d[a];
+        t_delta[a] = 1.0 / std::abs(d[a]);
+      }
+    }
+    const int max_steps = (v.index - start_voxel).cwiseAbs().sum() + 3;
+    for (int s = 0; s < max_steps && cur != v.index; ++s) {
+      const std::uint64_t code = VoxelGrid::pack(cur);
+      if (!occupied.count(code)) seen.insert(code);
+      int a = 0;
+      if (t_max[1] < t_max[a]) a = 1;
+      if (t_max[2] < t_max[a]) a = 2;
+      cur[a] += step[a];
+      t_max[a] += t_delta[a];
+    }
+  }
+  free.assign(seen.begin(), seen.end());
+  std::sort(free.begin(), free.end());
+  return free;
+}
+
+std::vector<TileTouch> touchedTiles(const FrameVoxels& frame, std::span<const std::uint64_t> free_voxels,
+                                    const VoxelGrid& grid) {
+  std::map<TileKey, Eigen::AlignedBox3d> boxes;
+  const Eigen::Vector3d half = Eigen::Vector3d::Constant(grid.resolution_m() / 2);
+  auto add = [&](const VoxelIndex& g) {
+    const Eigen::Vector3d c = grid.centre(g);
+    auto& box = boxes[grid.tileOf(g)];
+    box.extend(c - half);
+    box.extend(c + half);
+  };
+  for (const auto& v : frame.voxels) add(v.index);
+  for (std::uint64_t code : free_voxels) add(VoxelGrid::unpack(code));
+  std::vector<TileTouch> out;
+  out.reserve(boxes.size());
+  for (const auto& [key, box] : boxes) out.push_back({key, box});
+  return out;
+}
+
+}  // namespace semmap

@@ -1,0 +1,95 @@
+#include "mapstore/semantic_octree.hpp"
+
+namespace semmap {
+
+std::istream& SemanticOcTreeNode::readData(std::istream& s) {
+  s.read(reinterpret_cast<char*>(&value), sizeof(value));
+  s.read(reinterpret_cast<char*>(&belief_.observations), sizeof(belief_.observations));
+  s.read(reinterpret_cast<char*>(belief_.deficit.data()), static_cast<std::streamsize>(belief_.deficit.size()));
+  return s;
+}
+
+std::ostream& SemanticOcTreeNode::writeData(std::ostream& s) const {
+  s.write(reinterpret_cast<const char*>(&value), sizeof(value));
+  s.write(reinterpret_cast<const char*>(&belief_.observations), sizeof(belief_.observations));
+  s.write(reinterpret_cast<const char*>(belief_.deficit.data()), static_cast<std::streamsize>(belief_.deficit.size()));
+  return s;
+}
+
+SemanticOcTree::SemanticOcTree(double resolution_m) : octomap::OccupancyOcTreeBase<SemanticOcTreeNode>(resolution_m) {
+  semantic_octree_member_init_.ensureLinking();
+}
+
+bool SemanticOcTree::isNodeCollapsible(const SemanticOcTreeNode* node) const {
+  if (!nodeChildExists(node, 0)) return false;
+  const SemanticOcTreeNode* first = getNodeChild(node, 0);
+  if (nodeHasChildren(first)) return false;
+  for (unsigned int i = 1; i < 8; ++i) {
+    if (!nodeChildExists(node, i)) return false;
+    const SemanticOcTreeNode* child = getNodeChild(node, i);
+    if (nodeHasChildren(child) || !(*child == *first)) return false;
+  }
+  return true;
+}
+
+bool SemanticOcTree::pruneNode(SemanticOcTreeNode* node) {
+  if (!isNodeCollapsible(node)) return false;
+  node->copyData(*getNodeChild(node, 0));
+  for (unsigned int i = 0; i < 8; ++i) deleteNodeChild(node, i);
+  delete[] node->children;
+  node->children = nullptr;
+  return true;
+}
+
+SemanticOcTreeNode* SemanticOcTree::leafAt(const octomap::OcTreeKey& key) {
+  // OctoMap's updateNode may return a pruned ancestor for a clamped voxel; fusing a belief
+  // into that would relabel eight voxels at once. Descend to full depth instead, expanding
+  // pruned nodes and creating missing children exactly as updateNodeRecurs does.
+  bool just_created = false;
+  if (!root) {
+    root = new SemanticOcTreeNode();
+    ++tree_size;
+    just_created = true;
+  }
+  SemanticOcTreeNode* node = root;
+  for (unsigned int depth = 0; depth < tree_depth; ++depth) {
+    const unsigned int pos = octomap::computeChildIdx(key, static_cast<int>(tree_depth - 1 - depth));
+    if (!nodeChildExists(node, pos)) {
+      if (!nodeHasChildren(node) && !just_created) {
+        expandNode(node);
+        just_created = false;
+      } else {
+        createNodeChild(node, pos);
+        just_created = true;
+      }
+    } else {
+      just_created = false;
+    }
+    node = getNodeChild(node, pos);
+  }
+  return node;
+}
+
+SemanticOcTreeNode* SemanticOcTree::integrateHit(const octomap::OcTreeKey& key, const FusionParams& fusion,
+                                                 std::span<const float> posterior) {
+  SemanticOcTreeNode* leaf = leafAt(key);
+  updateNodeLogOdds(leaf, prob_hit_log);
+  fuse(fusion, posterior, leaf->belief());
+  return leaf;
+}
+
+SemanticOcTreeNode* SemanticOcTree::integrateMiss(const octomap::OcTreeKey& key) {
+  SemanticOcTreeNode* leaf = leafAt(key);
+  updateNodeLogOdds(leaf, prob_miss_log);
+  return leaf;
+}
+
+SemanticOcTree::StaticMemberInitializer::StaticMemberInitializer() {
+  auto* tree = new SemanticOcTree(0.1);
+  tree->clearKeyRays();
+  octomap::AbstractOcTree::registerTreeType(tree);
+}
+
+SemanticOcTree::StaticMemberInitializer SemanticOcTree::semantic_octree_member_init_;
+
+}  // namespace semmap

@@ -1,0 +1,53 @@
+#include "pipeline/features.hpp"
+
+#include <array>
+
+namespace semmap {
+namespace {
+
+struct NamedSet {
+  FeatureSetKind kind;
+  const char* name;
+};
+
+// Table 3's names as the CLI and the model file spell them.
+constexpr std::array<NamedSet, 4> kSets{{
+    {FeatureSetKind::kMinimal, "minimal"},
+    {FeatureSetKind::kIcra07, "icra07"},
+    {FeatureSetKind::kExtGeom, "extgeom"},
+    {FeatureSetKind::kExtGeomTexture, "extgeom-texture"},
+}};
+
+void appendRange(std::vector<int>& cols, int first, int count) {
+  for (int c = first; c < first + count; ++c) cols.push_back(c);
+}
+
+}  // namespace
+
+std::optional<FeatureSpec> FeatureSpec::fromName(const std::string& name) {
+  for (const auto& set : kSets)
+    if (name == set.name) return FeatureSpec{set.kind};
+  return std::nullopt;
+}
+
+std::string FeatureSpec::name() const {
+  for (const auto& set : kSets)
+    if (set.kind == kind) return set.name;
+  return "unknown";
+}
+
+std::vector<int> FeatureSpec::columns() const {
+  using namespace feature_col;
+  const bool ext_geometry = kind == FeatureSetKind::kExtGeom || kind == FeatureSetKind::kExtGeomTexture;
+  // Ascending column order, so every set is a sub-sequence of the full record.
+  std::vector<int> cols{kNormalCos};
+  if (ext_geometry) cols.insert(cols.end(), {kPlaneFit, kPatchSize, kHeight});
+  appendRange(cols, kImageX, 2);
+  appendRange(cols, kHueHist, kBins);
+  appendRange(cols, kSatHist, kBins);
+  if (kind == FeatureSetKind::kIcra07) cols.insert(cols.end(), {kHueStd, kSatStd});
+  if (kind == FeatureSetKind::kExtGeomTexture) appendRange(cols, kDescriptor, kDescriptorDims);
+  return cols;
+}
+
+}  // namespace semmap

@@ -1,0 +1,50 @@
+#pragma once
+// Every parameter of Labeller, with the paper's values where it gives them. The defaults are
+// the fast configuration (≤ 100 ms per KITTI frame on two cores); LabellerOptions::paperExact()
+// is the paper's method: every point classified with the exact kernel, planes segmented on the
+// whole cloud before culling. docs/pipeline.md measures what each shortcut costs.
+#include <string>
+
+#include "pipeline/appearance.hpp"
+#include "pipeline/model.hpp"
+#include "pipeline/planes.hpp"
+#include "pipeline/projection.hpp"
+#include "pipeline/segmentation.hpp"
+
+namespace semmap {
+
+struct LabellerOptions {
+  PlaneOptions planes;
+  ProjectionOptions projection;
+  AppearanceOptions appearance;  // focal_px is taken from each frame's camera
+  SegmentationOptions segmentation;
+  ClassifyOptions classify;
+
+  /// Cull to the frustum (plus cull_margin_m) *before* plane segmentation, so planes are
+  /// fitted to ~¼ of a 360° scan. The paper culls after (Fig. 7); patches at the image border
+  /// keep their neighbours through the margin.
+  bool cull_before_planes = true;
+  /// 3D margin around the frustum kept for plane segmentation [m]; ≥ 2 cells.
+  double cull_margin_m = 2.0;
+  /// Classify at most this many points per image segment (farthest-point sample) and let the
+  /// vote label the rest; ≤ 0 classifies every point (the paper).
+  int max_classified_per_segment = 12;
+  /// Majority vote over image segments (Sec. 6.4). Off: point-wise labels, segment_id -1.
+  bool vote = true;
+  /// Vote separately among a segment's ground and non-ground points (the Bayes split of
+  /// Sec. 6.1 has already put them in different branches of Fig. 8's hierarchy), so a segment
+  /// that bleeds from a car's bumper into the road cannot relabel either. Off: eq. 5 over the
+  /// whole segment, as the paper.
+  bool vote_within_ground_branch = true;
+  /// Worker threads: 2 runs image segmentation concurrently with plane segmentation; 1 runs
+  /// every stage in the calling thread.
+  int threads = 2;
+
+  /// The paper's method: no pre-cull, every point classified, exact kernel.
+  static LabellerOptions paperExact();
+
+  /// True when every field (and every nested options struct) is valid; `why` names the field.
+  bool isValid(std::string* why = nullptr) const;
+};
+
+}  // namespace semmap

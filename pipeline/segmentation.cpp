@@ -1,0 +1,55 @@
+#include "pipeline/segmentation.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/ximgproc/segmentation.hpp>
+
+#include "pipeline/error.hpp"
+
+namespace semmap {
+
+bool SegmentationOptions::isValid(std::string* why) const {
+  auto fail = [&](const char* m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (!(std::isfinite(sigma) && sigma >= 0)) return fail("sigma must be >= 0");
+  if (!(std::isfinite(k) && k > 0)) return fail("k must be positive");
+  if (min_size_px < 1) return fail("min_size_px must be at least 1");
+  if (!(std::isfinite(scale) && scale > 0 && scale <= 1)) return fail("scale must be in (0,1]");
+  return true;
+}
+
+std::int32_t ImageSegmentation::segmentAt(const Eigen::Vector2f& uv_px) const {
+  // Pixel centres: full-resolution u maps to (u + ½)·scale - ½ in the label image.
+  const auto toLabel = [&](float x, int size) {
+    const int i = static_cast<int>(std::lround((x + 0.5) * scale - 0.5));
+    return std::clamp(i, 0, size - 1);
+  };
+  return labels.at<std::int32_t>(toLabel(uv_px.y(), labels.rows), toLabel(uv_px.x(), labels.cols));
+}
+
+ImageSegmentation segmentImage(const cv::Mat& image_bgr, const SegmentationOptions& options) {
+  if (image_bgr.empty()) throw Error(ErrorKind::kInvalidArgument, "image_bgr", "image is empty");
+  if (image_bgr.type() != CV_8UC3)
+    throw Error(ErrorKind::kInvalidArgument, "image_bgr", "expected an 8-bit 3-channel BGR image");
+  cv::Mat input = image_bgr;
+  if (options.scale < 1.0) {
+    // INTER_AREA averages the pixels each output pixel covers: no aliasing of fine texture.
+    const cv::Size size(std::max(1, static_cast<int>(std::lround(image_bgr.cols * options.scale))),
+                        std::max(1, static_cast<int>(std::lround(image_bgr.rows * options.scale))));
+    cv::resize(image_bgr, input, size, 0, 0, cv::INTER_AREA);
+  }
+  auto fh = cv::ximgproc::segmentation::createGraphSegmentation(options.sigma, static_cast<float>(options.k),
+                                                                 options.min_size_px);
+  ImageSegmentation out;
+  fh->processImage(input, out.labels);
+  out.scale = static_cast<double>(input.cols) / image_bgr.cols;
+  double max_label = -1;
+  cv::minMaxLoc(out.labels, nullptr, &max_label);
+  out.num_segments = static_cast<int>(max_label) + 1;
+  return out;
+}
+
+}  // namespace semmap

@@ -1,0 +1,193 @@
+// `semmap train --data PATH [--data PATH ...] --out M.smm`: trains a model (paper Sec. 6-7)
+// from labelled frames of any source openSource() reads. docs/training.md explains the design.
+#include <chrono>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "drivers/source.hpp"
+#include "drivers/source_flags.hpp"
+#include "pipeline/error.hpp"
+#include "pipeline/labeller_options.hpp"
+#include "pipeline/training.hpp"
+#include "server/cli.hpp"
+#include "server/version.hpp"
+
+namespace semmap {
+namespace {
+
+/// ArgParser keeps the last value of a repeated option; --data and --supplement repeat, so they
+/// are taken out of the arguments first (the last one stays in for the parser's checks).
+std::vector<std::string> takeRepeated(std::vector<std::string>& args, const std::string& name) {
+  std::vector<std::string> values, rest;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    if (args[i] == name && i + 1 < args.size()) {
+      values.push_back(args[++i]);
+    } else if (args[i].rfind(name + "=", 0) == 0) {
+      values.push_back(args[i].substr(name.size() + 1));
+    } else {
+      rest.push_back(args[i]);
+    }
+  }
+  if (!values.empty()) {
+    rest.push_back(name);
+    rest.push_back(values.back());
+  }
+  args = std::move(rest);
+  return values;
+}
+
+std::string utcNow() {
+  const std::time_t t = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+int positiveInt(const cli::ArgParser& p, const std::string& name) {
+  const long long v = p.getInt(name);
+  if (v < 1 || v > 10'000'000) throw cli::UsageError(name + " must be in [1, 10000000]");
+  return static_cast<int>(v);
+}
+
+/// Reads every selected frame of `argument` into the training set.
+void addSource(const std::string& argument, bool supplementary, const OpenOptions& open_options,
+               const SampleExtractionOptions& extraction, TrainingSet& set, std::ostream& log) {
+  const DataSelection selection = DataSelection::parse(argument);
+  const auto source = openSource(selection.path, open_options);
+  const auto frames = selection.frames(source->size());
+  log << (supplementary ? "supplement " : "data ") << selection.path << ": " << source->info().format << ", " << frames.size()
+      << " of " << source->size() << " frames\n";
+  cli::Progress progress("reading " + source->info().format, frames.size());
+  for (std::size_t f : frames) {
+    SampleExtractionOptions o = extraction;
+    o.seed = extraction.seed * 1000003u + static_cast<std::uint32_t>(f);
+    for (const LabelledRows& rows : extractTrainingRows(source->frame(f), o)) set.add(rows, supplementary);
+    progress.tick();
+  }
+  progress.finish();
+}
+
+void printReport(const TrainingReport& report, const Model& model, std::ostream& out) {
+  const auto& g = report.ground;
+  out << std::fixed << std::setprecision(3) << "ground split: height < " << g.split.max_height_m << " m and normal cos > "
+      << g.split.min_normal_cos << ", training error " << 100.0 * g.split.training_error << " % (" << g.num_ground
+      << " ground, " << g.num_non_ground << " non-ground data)\n";
+  out << "classifiers:\n";
+  out << "  expert      branch      target                    C        gamma    cv acc  calib acc  train+/-     SVs\n";
+  for (const auto& c : report.classifiers) {
+    char line[256];
+    std::snprintf(line, sizeof line, "  %-11s %-11s %-24s %8.2f %8.4f  %6.3f  %8.3f  %5u/%-5u %6zu\n", toString(c.expert),
+                  toString(c.branch), c.target.c_str(), c.classifier.params.C, c.classifier.params.gamma,
+                  c.classifier.cv_accuracy, c.classifier.calib_accuracy, c.classifier.train_positives,
+                  c.classifier.train_negatives, c.support_vectors);
+    out << line;
+  }
+  for (const auto& n : report.notes) out << "note: " << n << "\n";
+  out << "model: " << model.contents().experts.size() << " experts, " << model.numSupportVectors() << " support vectors (exact), "
+      << model.numFastCentres() << " reduced-set centres (fast)\n";
+}
+
+int runTrain(const std::vector<std::string>& raw_args) {
+  std::vector<std::string> args = raw_args;
+  const std::vector<std::string> data = takeRepeated(args, "--data");
+  const std::vector<std::string> supplements = takeRepeated(args, "--supplement");
+
+  cli::ArgParser p("semmap train", "Train a semmap model: Bayes ground split + Platt-calibrated one-vs-all RBF SVMs.");
+  p.option("--data", "PATH[@A:B,...]", "labelled dataset, log or sim: URI; repeat for several; @ranges picks frames")
+      .option("--supplement", "PATH[@A:B,...]", "data used only for classes no --data labels (e.g. synthetic walls); repeatable")
+      .option("--out", "FILE", "model file to write (.smm)")
+      .option("--feature-set", "NAME", "minimal | icra07 | extgeom | extgeom-texture (Table 3)", std::string("extgeom"))
+      .option("--per-class", "N", "training data per class and classifier (paper: 8000)", std::string("8000"))
+      .option("--calib-per-class", "N", "Platt calibration hold-out per class (paper: 2000)", std::string("2000"))
+      .option("--min-samples", "N", "classes with fewer samples in an expert's data are not its targets", std::string("100"))
+      .option("--grid", "quick|paper", "(C, gamma) search grid, five-fold cross-validation", std::string("quick"))
+      .option("--centres", "N", "reduced-set centres per expert for the fast kernel (0 = exact only)", std::string("256"))
+      .flag("--no-full-expert", "never train the full expert (geometry x appearance only)")
+      .option("--threads", "N", "classifiers trained concurrently", std::string("2"))
+      .option("--seed", "S", "seed of every random choice (sampling, folds, reservoirs)", std::string("1"));
+  addSourceFlags(p);
+  p.epilog(
+      "Example (the shipped model, see models/README.md):\n"
+      "  semmap train --data ../shared/data/semantic-kitti@0:2 --data ../shared/data/camvid@0:3,4:7,8:11 \\\n"
+      "               --supplement 'sim:street?frames=20&seed=11' --out models/default.smm\n"
+      "Frames with point labels and images train every expert; scans without images train the geometry\n"
+      "expert; labelled images without scans train the appearance expert (pixels are sampled).");
+  if (!p.parse(args)) return 0;
+  if (data.empty()) throw cli::UsageError("at least one --data PATH is required (see 'semmap train --help')");
+  const std::string out_path = p.get("--out");
+  const auto spec = FeatureSpec::fromName(p.get("--feature-set"));
+  if (!spec) throw cli::UsageError("unknown --feature-set '" + p.get("--feature-set") + "' (minimal, icra07, extgeom, extgeom-texture)");
+  const std::string grid = p.get("--grid");
+  if (grid != "quick" && grid != "paper") throw cli::UsageError("--grid must be quick or paper");
+
+  TrainingOptions options;
+  options.features = *spec;
+  options.per_class = positiveInt(p, "--per-class");
+  options.calib_per_class = positiveInt(p, "--calib-per-class");
+  options.min_samples = positiveInt(p, "--min-samples");
+  options.grid = grid == "paper" ? GridPreset::kPaper : GridPreset::kQuick;
+  options.threads = positiveInt(p, "--threads");
+  options.seed = static_cast<std::uint32_t>(p.getInt("--seed"));
+  options.full_expert = !p.has("--no-full-expert");
+  options.fast.centres = static_cast<int>(p.getInt("--centres"));
+  if (options.fast.centres < 0) throw cli::UsageError("--centres must be >= 0");
+  std::string why;
+  if (!options.isValid(&why)) throw cli::UsageError(why);
+  std::string command = "semmap train";
+  for (const auto& a : raw_args) command += " " + a;
+  options.provenance = ModelProvenance{utcNow(), command, "", kVersion};
+
+  TrainingSetOptions set_options;
+  set_options.reservoir_per_class = options.per_class + options.calib_per_class;
+  set_options.seed = options.seed;
+  TrainingSet set(ClassSet::defaultSet(), set_options);
+  SampleExtractionOptions extraction = SampleExtractionOptions::fromLabeller(LabellerOptions{}, *spec);
+  extraction.seed = options.seed;
+  const OpenOptions open_options = sourceOptionsFromFlags(p);
+  for (const auto& d : data) addSource(d, false, open_options, extraction, set, std::cerr);
+  for (const auto& s : supplements) addSource(s, true, open_options, extraction, set, std::cerr);
+  std::cerr << "training set (kind class seen->kept):\n" << set.summary();
+
+  std::unique_ptr<cli::Progress> bar;
+  TrainingReport report;
+  const auto start = std::chrono::steady_clock::now();
+  const Model model = trainModel(set, options, [&](const TrainingProgress& tp) {
+    if (tp.total == 0) return;
+    if (!bar) bar = std::make_unique<cli::Progress>("training classifiers", tp.total);
+    bar->set(tp.done);
+  }, &report);
+  if (bar) bar->finish();
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+  // Write next to the target and rename, so an interrupted run never leaves half a model.
+  const std::string tmp = out_path + ".tmp";
+  {
+    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
+    if (!f) throw Error(ErrorKind::kIo, tmp, "cannot open for writing");
+    model.write(f);
+    f.close();
+    if (!f) throw Error(ErrorKind::kIo, tmp, "write failed");
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, out_path, ec);
+  if (ec) throw Error(ErrorKind::kIo, out_path, "cannot move the model into place: " + ec.message());
+
+  printReport(report, model, std::cout);
+  std::cout << "wrote " << out_path << " (" << std::filesystem::file_size(out_path) << " bytes) after " << std::setprecision(1)
+            << seconds << " s of training\n";
+  return 0;
+}
+
+const cli::Registrar kRegisterTrain{{"train", "Train a model from labelled data (SVM bank + Platt, Bayes ground split)", runTrain}};
+
+}  // namespace
+}  // namespace semmap

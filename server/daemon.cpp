@@ -1,0 +1,818 @@
+#include "server/daemon.hpp"
+
+#include <GeographicLib/LocalCartesian.hpp>
+#include <pthread.h>
+#include <signal.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstdlib>
+#include <ctime>
+#include <deque>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <thread>
+#include <unordered_map>
+
+#include "api/frame_sink.hpp"
+#include "drivers/source.hpp"
+#include "pipeline/error.hpp"
+#include "pipeline/labeller.hpp"
+#include "pipeline/labeller_options.hpp"
+#include "pipeline/model.hpp"
+#include "server/cli.hpp"
+#include "server/version.hpp"
+
+namespace semmap::daemon {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using nlohmann::json;
+
+double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// ---------------------------------------------------------------------------------------------
+// Configuration file
+
+[[noreturn]] void badConfig(const std::string& where, const std::string& message) {
+  throw Error(ErrorKind::kInvalidArgument, where, message);
+}
+
+/// Reads one JSON object section, refusing keys it does not know (typos must not pass).
+class Section {
+ public:
+  Section(const json& value, std::string where) : value_(value), where_(std::move(where)) {
+    if (!value_.is_object()) badConfig(where_, "must be an object");
+  }
+  ~Section() = default;
+
+  const json* get(const std::string& key) {
+    known_.push_back(key);
+    const auto it = value_.find(key);
+    return it == value_.end() ? nullptr : &*it;
+  }
+  std::string path(const std::string& key) const { return where_ + "." + key; }
+
+  void readString(const std::string& key, std::string& out) {
+    if (const json* v = get(key)) {
+      if (!v->is_string()) badConfig(path(key), "must be a string");
+      out = v->get<std::string>();
+    }
+  }
+  void readOptionalString(const std::string& key, std::optional<std::string>& out) {
+    if (const json* v = get(key)) {
+      if (!v->is_string()) badConfig(path(key), "must be a string");
+      out = v->get<std::string>();
+    }
+  }
+  void readBool(const std::string& key, bool& out) {
+    if (const json* v = get(key)) {
+      if (!v->is_boolean()) badConfig(path(key), "must be true or false");
+      out = v->get<bool>();
+    }
+  }
+  template <class T>
+  void readNumber(const std::string& key, T& out, double min, double max) {
+    if (const json* v = get(key)) {
+      if (!v->is_number()) badConfig(path(key), "must be a number");
+      const double d = v->get<double>();
+      if (!(d >= min && d <= max))
+        badConfig(path(key), "must be between " + std::to_string(min) + " and " + std::to_string(max));
+      if constexpr (std::is_integral_v<T>) {
+        if (!v->is_number_integer()) badConfig(path(key), "must be an integer");
+      }
+      out = static_cast<T>(d);
+    }
+  }
+  /// Seconds in the file → milliseconds in the options.
+  void readSecondsAsMs(const std::string& key, int& out_ms, double min_s, double max_s) {
+    double s = out_ms / 1000.0;
+    readNumber(key, s, min_s, max_s);
+    out_ms = static_cast<int>(s * 1000.0);
+  }
+
+  void rejectUnknown() const {
+    for (const auto& [key, v] : value_.items()) {
+      if (std::find(known_.begin(), known_.end(), key) != known_.end()) continue;
+      std::string list;
+      for (const auto& k : known_) list += (list.empty() ? "" : ", ") + k;
+      badConfig(path(key), "unknown key; known keys here: " + list);
+    }
+  }
+
+ private:
+  const json& value_;
+  std::string where_;
+  std::vector<std::string> known_;
+};
+
+void readMapCreate(Section s, MapCreateConfig& c) {
+  if (const json* o = s.get("origin")) {
+    if (!o->is_array() || o->size() != 3 || !(*o)[0].is_number() || !(*o)[1].is_number() || !(*o)[2].is_number())
+      badConfig(s.path("origin"), "must be [lat_deg, lon_deg, alt_m]");
+    GeoPoint g{(*o)[0].get<double>(), (*o)[1].get<double>(), (*o)[2].get<double>()};
+    if (!g.isValid()) badConfig(s.path("origin"), "latitude must be in [-90, 90] and longitude in [-180, 180]");
+    c.origin = g;
+  }
+  s.readNumber("resolution_m", c.resolution_m, 0.005, 10.0);
+  s.readNumber("tile_size_m", c.tile_size_m, 1.0, 4096.0);
+  s.readNumber("memory_budget_mb", c.memory_budget_mb, 16, 1 << 20);
+  s.rejectUnknown();
+}
+
+void readIngest(Section s, IngestConfig& c) {
+  s.readNumber("queue_capacity", c.queue_capacity, 1, 10000);
+  s.readNumber("workers", c.workers, 1, 64);
+  s.readNumber("labeller_threads", c.labeller_threads, 1, 2);
+  s.readNumber("replay_speed", c.replay_speed, 0.0, 1000.0);
+  s.readNumber("status_history", c.status_history, 1, 10'000'000);
+  s.readBool("ray_cast_free_space", c.integrate.ray_cast_free_space);
+  s.readNumber("max_range_m", c.integrate.max_range_m, 1.0, 1000.0);
+  s.readNumber("min_range_m", c.integrate.min_range_m, 0.0, 100.0);
+  s.rejectUnknown();
+}
+
+void readHttp(Section s, api::ApiOptions& h) {
+  std::string profile = h.profile == api::HttpProfile::kHardened ? "hardened" : "httplib-defaults";
+  s.readString("profile", profile);
+  if (profile == "hardened") {
+    h.profile = api::HttpProfile::kHardened;
+  } else if (profile == "httplib-defaults") {
+    h.profile = api::HttpProfile::kHttplibDefaults;
+  } else {
+    badConfig(s.path("profile"), "must be \"hardened\" or \"httplib-defaults\"");
+  }
+  auto& c = h.connection;
+  s.readNumber("threads", c.threads, 1, 4096);
+  s.readNumber("max_waiting_connections", c.max_waiting_connections, 0, 1'000'000);
+  s.readNumber("listen_backlog", c.listen_backlog, 1, 65535);
+  s.readNumber("keep_alive_max_requests", c.max_requests_per_connection, 1, 1e12);
+  s.readSecondsAsMs("keep_alive_timeout_s", c.keep_alive_timeout_ms, 0.001, 3600);
+  s.readSecondsAsMs("head_timeout_s", c.head_timeout_ms, 0.001, 3600);
+  s.readSecondsAsMs("read_timeout_s", c.read_timeout_ms, 0.001, 3600);
+  s.readSecondsAsMs("write_timeout_s", c.write_timeout_ms, 0.001, 3600);
+  s.readNumber("min_body_rate_bytes_per_s", c.min_body_rate_bytes_per_s, 1, 1e12);
+  s.readBool("tcp_nodelay", c.tcp_nodelay);
+  double max_body_mb = static_cast<double>(c.limits.max_body_bytes) / (1 << 20);
+  s.readNumber("max_body_mb", max_body_mb, 0.001, 4096);
+  c.limits.max_body_bytes = static_cast<std::size_t>(max_body_mb * (1 << 20));
+  s.readNumber("max_header_count", c.limits.max_header_count, 8, 1000);
+  s.readNumber("max_header_line_bytes", c.limits.max_header_line_bytes, 64, 1 << 20);
+  s.readNumber("max_request_line_bytes", c.limits.max_request_line_bytes, 64, 1 << 20);
+  s.readNumber("max_head_bytes", c.limits.max_head_bytes, 64, 1 << 24);
+  s.readString("web_dir", h.web_dir);
+  s.rejectUnknown();
+}
+
+void readAuth(Section s, api::AccessOptions& a) {
+  s.readString("write_token", a.write_token);
+  s.readString("read_token", a.read_token);
+  s.readBool("reads_open", a.reads_open);
+  s.rejectUnknown();
+}
+
+void readLimits(Section s, api::ApiOptions& h) {
+  s.readNumber("max_k", h.query.max_k, 1, 100000);
+  s.readNumber("max_distance_m", h.query.max_distance_m, 1, 1e6);
+  s.readNumber("max_radius_m", h.query.max_radius_m, 0.1, 1e4);
+  s.readNumber("max_page", h.query.max_page, 1, 1e7);
+  s.readNumber("max_box_extent_m", h.query.box.max_extent_m, 1, 1e6);
+  s.readNumber("max_costmap_cells", h.query.max_costmap_cells, 1, 1e9);
+  s.readNumber("max_points_per_frame", h.frames.max_points, 1, 1e8);
+  s.rejectUnknown();
+}
+
+// ---------------------------------------------------------------------------------------------
+// Logging: one line at a time, with a UTC timestamp.
+
+class Log {
+ public:
+  explicit Log(Daemon::LogFn sink) : sink_(std::move(sink)) {}
+  void operator()(const std::string& line) const {
+    if (sink_) sink_(line);
+  }
+
+ private:
+  Daemon::LogFn sink_;
+};
+
+// ---------------------------------------------------------------------------------------------
+// A bounded FIFO shared by producers and consumers; close() wakes everyone and lets consumers
+// drain what is left.
+
+template <class T>
+class BoundedQueue {
+ public:
+  explicit BoundedQueue(std::size_t capacity) : capacity_(capacity) {}
+
+  /// False when full or closed.
+  bool tryPush(T item) {
+    std::lock_guard lock(mutex_);
+    if (closed_ || items_.size() >= capacity_) return false;
+    items_.push_back(std::move(item));
+    not_empty_.notify_one();
+    return true;
+  }
+  /// Waits for space; false when closed.
+  bool push(T item) {
+    std::unique_lock lock(mutex_);
+    not_full_.wait(lock, [&] { return closed_ || items_.size() < capacity_; });
+    if (closed_) return false;
+    items_.push_back(std::move(item));
+    not_empty_.notify_one();
+    return true;
+  }
+  /// Waits for an item; std::nullopt once closed and empty.
+  std::optional<T> pop() {
+    std::unique_lock lock(mutex_);
+    not_empty_.wait(lock, [&] { return closed_ || !items_.empty(); });
+    if (items_.empty()) return std::nullopt;
+    T item = std::move(items_.front());
+    items_.pop_front();
+    not_full_.notify_one();
+    return item;
+  }
+  void close() {
+    std::lock_guard lock(mutex_);
+    closed_ = true;
+    not_empty_.notify_all();
+    not_full_.notify_all();
+  }
+  std::size_t size() const {
+    std::lock_guard lock(mutex_);
+    return items_.size();
+  }
+  std::size_t capacity() const { return capacity_; }
+
+ private:
+  const std::size_t capacity_;
+  mutable std::mutex mutex_;
+  std::condition_variable not_empty_, not_full_;
+  std::deque<T> items_;
+  bool closed_ = false;
+};
+
+// ---------------------------------------------------------------------------------------------
+// Poses from a source whose ENU origin differs from the map's are re-expressed in the map's
+// ENU frame (translation through WGS84, rotation by the angle between the two ENU frames).
+
+class PoseReframer {
+ public:
+  PoseReframer(const GeoPoint& from, const GeoPoint& to)
+      : from_(from.lat_deg, from.lon_deg, from.alt_m), to_(to.lat_deg, to.lon_deg, to.alt_m) {
+    const Eigen::Matrix3d R_ecef_from = enuAxes(from_);
+    const Eigen::Matrix3d R_ecef_to = enuAxes(to_);
+    R_to_from_ = R_ecef_to.transpose() * R_ecef_from;
+    to_origin_ = to;
+  }
+
+  Pose apply(const Pose& pose) const {
+    Pose out = pose;
+    const Eigen::Vector3d t = pose.T_world_lidar.translation();
+    double lat, lon, alt, x, y, z;
+    from_.Reverse(t.x(), t.y(), t.z(), lat, lon, alt);
+    to_.Forward(lat, lon, alt, x, y, z);
+    out.T_world_lidar.linear() = R_to_from_ * pose.T_world_lidar.linear();
+    out.T_world_lidar.translation() = Eigen::Vector3d(x, y, z);
+    out.enu_origin = to_origin_;
+    return out;
+  }
+
+ private:
+  static Eigen::Matrix3d enuAxes(const GeographicLib::LocalCartesian& lc) {
+    // Columns: east, north, up of the frame's origin, in ECEF (GeographicLib's M, row-major).
+    std::vector<double> M(9);
+    double X, Y, Z;
+    lc.Forward(lc.LatitudeOrigin(), lc.LongitudeOrigin(), lc.HeightOrigin(), X, Y, Z, M);
+    Eigen::Matrix3d R;
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) R(r, c) = M[static_cast<std::size_t>(3 * r + c)];
+    return R;
+  }
+  GeographicLib::LocalCartesian from_, to_;
+  Eigen::Matrix3d R_to_from_;
+  GeoPoint to_origin_;
+};
+
+bool sameOrigin(const GeoPoint& a, const GeoPoint& b) {
+  return std::abs(a.lat_deg - b.lat_deg) < 1e-9 && std::abs(a.lon_deg - b.lon_deg) < 1e-9 &&
+         std::abs(a.alt_m - b.alt_m) < 1e-4;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Ingest: queue, labelling workers, the single writer, frame statuses.
+
+struct Job {
+  std::string id;
+  std::string origin;
+  Frame frame;
+};
+
+struct LabelledJob {
+  std::string id;
+  std::string origin;
+  LabelledScan scan;
+  Pose pose;
+};
+
+class Ingest final : public api::FrameSink {
+ public:
+  Ingest(SemanticMap& map, std::shared_ptr<const Model> model, std::string model_id, const IngestConfig& config,
+         api::Metrics& metrics, const Log& log)
+      : map_(map),
+        model_id_(std::move(model_id)),
+        config_(config),
+        metrics_(metrics),
+        log_(log),
+        queue_(config.queue_capacity),
+        labelled_(std::max<std::size_t>(2, config.queue_capacity)) {
+    LabellerOptions options;
+    options.threads = config.labeller_threads;
+    labeller_ = std::make_unique<Labeller>(std::move(model), options);
+    metrics_.setQueueCapacity(config.queue_capacity);
+  }
+
+  ~Ingest() override { stopAndDrain(); }
+
+  void start() {
+    for (int i = 0; i < config_.workers; ++i) workers_.emplace_back([this] { labelLoop(); });
+    writer_ = std::thread([this] { writeLoop(); });
+  }
+
+  api::SubmitResult submit(Frame frame, const std::string& origin) override {
+    return enqueue(std::move(frame), origin, /*wait_for_space=*/false);
+  }
+
+  /// The source feeder at replay_speed 0 waits instead of dropping.
+  api::SubmitResult enqueue(Frame frame, const std::string& origin, bool wait_for_space) {
+    metrics_.frameIn();
+    if (!frame.pose) {
+      metrics_.frameDropped("no_pose");
+      return {false, "", "frame has no pose", false};
+    }
+    const std::string id = (origin == "http" ? "h" : "s") + std::to_string(++next_id_);
+    api::FrameStatus status;
+    status.id = id;
+    status.origin = origin;
+    status.stamp_ns = frame.stamp_ns;
+    remember(status);
+    Job job{id, origin, std::move(frame)};
+    const bool queued = wait_for_space ? queue_.push(std::move(job)) : queue_.tryPush(std::move(job));
+    metrics_.setQueueDepth(queue_.size());
+    if (!queued) {
+      forget(id);
+      if (stopping_) {
+        metrics_.frameDropped("shutting_down");
+        return {false, "", "server is shutting down", false};
+      }
+      metrics_.frameDropped("queue_full");
+      return {false, "", std::to_string(queue_.capacity()) + " frames waiting", true};
+    }
+    return {true, id, "", false};
+  }
+
+  std::optional<api::FrameStatus> status(const std::string& id) const override {
+    std::lock_guard lock(status_mutex_);
+    const auto it = statuses_.find(id);
+    if (it == statuses_.end()) return std::nullopt;
+    return it->second;
+  }
+
+  /// Refuses new frames, labels and commits every frame already accepted, joins the threads.
+  void stopAndDrain() {
+    stopping_ = true;
+    queue_.close();
+    for (auto& t : workers_)
+      if (t.joinable()) t.join();
+    workers_.clear();
+    labelled_.close();
+    if (writer_.joinable()) writer_.join();
+  }
+
+  std::uint64_t committed() const { return committed_.load(); }
+
+ private:
+  void remember(const api::FrameStatus& status) {
+    std::lock_guard lock(status_mutex_);
+    statuses_[status.id] = status;
+    order_.push_back(status.id);
+    while (order_.size() > config_.status_history) {
+      statuses_.erase(order_.front());
+      order_.pop_front();
+    }
+  }
+  void forget(const std::string& id) {
+    std::lock_guard lock(status_mutex_);
+    statuses_.erase(id);
+  }
+  template <class F>
+  void update(const std::string& id, F change) {
+    std::lock_guard lock(status_mutex_);
+    const auto it = statuses_.find(id);
+    if (it != statuses_.end()) change(it->second);
+  }
+
+  void fail(const std::string& id, const std::string& client_reason, const std::string& detail) {
+    metrics_.frameFailed();
+    update(id, [&](api::FrameStatus& s) {
+      s.state = api::FrameState::kFailed;
+      s.error = client_reason;
+    });
+    log_("frame " + id + ": " + detail);
+  }
+
+  api::LabelSummary summarise(const Frame& frame, const LabelledScan& scan) const {
+    api::LabelSummary summary;
+    summary.points_in = static_cast<std::int64_t>(frame.points_lidar.rows());
+    summary.points_labelled = static_cast<std::int64_t>(scan.size());
+    std::map<std::string, std::int64_t> counts;
+    const ClassSet& classes = map_.classes();
+    for (ClassId c : scan.class_id)
+      if (classes.contains(c)) ++counts[classes.info(c).name];
+    summary.class_counts.assign(counts.begin(), counts.end());
+    std::sort(summary.class_counts.begin(), summary.class_counts.end(),
+              [](const auto& a, const auto& b) { return a.second > b.second; });
+    summary.stage_ms = scan.timings.ms;
+    return summary;
+  }
+
+  void labelLoop() {
+    while (auto job = queue_.pop()) {
+      metrics_.setQueueDepth(queue_.size());
+      update(job->id, [](api::FrameStatus& s) { s.state = api::FrameState::kLabelling; });
+      const auto t0 = Clock::now();
+      LabelledScan scan;
+      try {
+        scan = labeller_->label(job->frame);
+      } catch (const Error& e) {
+        fail(job->id, std::string("labelling failed: ") + e.what(), std::string("labelling failed: ") + e.what());
+        continue;
+      } catch (const std::exception& e) {
+        fail(job->id, "labelling failed (internal error)", std::string("labelling failed: ") + e.what());
+        continue;
+      }
+      metrics_.observeStage("label", secondsSince(t0));
+      for (const auto& [stage, ms] : scan.timings.ms) metrics_.observeStage(stage, ms / 1000.0);
+      metrics_.frameLabelled();
+      const api::LabelSummary summary = summarise(job->frame, scan);
+      update(job->id, [&](api::FrameStatus& s) { s.labels = summary; });
+      labelled_.push(LabelledJob{job->id, job->origin, std::move(scan), *job->frame.pose});
+    }
+  }
+
+  std::int64_t runFor(const std::string& origin) {
+    const auto it = runs_.find(origin);
+    if (it != runs_.end()) return it->second;
+    const std::int64_t run = map_.beginRun(origin, model_id_);
+    runs_[origin] = run;
+    return run;
+  }
+
+  void writeLoop() {
+    while (auto job = labelled_.pop()) {
+      const auto t0 = Clock::now();
+      try {
+        const bool fused = map_.integrate(runFor(job->origin), job->scan, job->pose, config_.integrate);
+        metrics_.observeStage("fuse", secondsSince(t0));
+        if (fused) {
+          ++committed_;
+          metrics_.frameFused();
+        }
+        update(job->id, [&](api::FrameStatus& s) {
+          s.state = fused ? api::FrameState::kFused : api::FrameState::kDuplicate;
+        });
+      } catch (const std::exception& e) {
+        fail(job->id, "fusion into the map failed", std::string("fusion failed: ") + e.what());
+      }
+    }
+  }
+
+  SemanticMap& map_;
+  std::unique_ptr<Labeller> labeller_;
+  std::string model_id_;
+  IngestConfig config_;
+  api::Metrics& metrics_;
+  const Log& log_;
+  BoundedQueue<Job> queue_;
+  BoundedQueue<LabelledJob> labelled_;
+  std::vector<std::thread> workers_;
+  std::thread writer_;
+  std::atomic<bool> stopping_{false};
+  std::atomic<std::uint64_t> next_id_{0};
+  std::atomic<std::uint64_t> committed_{0};
+  std::map<std::string, std::int64_t> runs_;  // writer thread only
+
+  mutable std::mutex status_mutex_;
+  std::unordered_map<std::string, api::FrameStatus> statuses_;
+  std::deque<std::string> order_;
+};
+
+std::string stemOf(const std::string& path) { return std::filesystem::path(path).filename().string(); }
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+
+bool DaemonConfig::isValid(std::string* why) const {
+  const auto fail = [&](const std::string& m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (map_path.empty()) return fail("map: a map file is required (--map)");
+  if (source && !model_path) return fail("source: replaying a source needs a model (--model) to label it");
+  if (ingest.queue_capacity == 0) return fail("ingest.queue_capacity must be positive");
+  if (!std::isfinite(ingest.replay_speed) || ingest.replay_speed < 0) return fail("ingest.replay_speed must be >= 0");
+  return http.isValid(why);
+}
+
+void applyConfigFile(const std::string& path, DaemonConfig& config) {
+  std::ifstream in(path);
+  if (!in) throw Error(ErrorKind::kNotFound, path, "cannot open config file");
+  json root = json::parse(in, nullptr, /*allow_exceptions=*/false, /*ignore_comments=*/true);
+  if (root.is_discarded()) throw Error(ErrorKind::kCorrupt, path, "not valid JSON");
+  Section s(root, path);
+  std::optional<std::string> map, model, source, listen;
+  s.readOptionalString("map", map);
+  s.readOptionalString("model", model);
+  s.readOptionalString("source", source);
+  s.readOptionalString("listen", listen);
+  if (map) config.map_path = *map;
+  if (model) config.model_path = *model;
+  if (source) config.source = *source;
+  if (listen) applyListen(*listen, config);
+  if (const json* v = s.get("map_create")) readMapCreate(Section(*v, s.path("map_create")), config.map_create);
+  if (const json* v = s.get("ingest")) readIngest(Section(*v, s.path("ingest")), config.ingest);
+  if (const json* v = s.get("http")) readHttp(Section(*v, s.path("http")), config.http);
+  if (const json* v = s.get("auth")) readAuth(Section(*v, s.path("auth")), config.http.access);
+  if (const json* v = s.get("limits")) readLimits(Section(*v, s.path("limits")), config.http);
+  s.rejectUnknown();
+}
+
+void applyEnvironment(DaemonConfig& config) {
+  const auto env = [](const char* name) -> std::optional<std::string> {
+    const char* v = std::getenv(name);
+    if (!v || !*v) return std::nullopt;
+    return std::string(v);
+  };
+  if (auto v = env("SEMMAP_WRITE_TOKEN")) config.http.access.write_token = *v;
+  if (auto v = env("SEMMAP_READ_TOKEN")) config.http.access.read_token = *v;
+  if (auto v = env("SEMMAP_READS_OPEN")) {
+    if (*v != "0" && *v != "1") badConfig("SEMMAP_READS_OPEN", "must be 0 or 1");
+    config.http.access.reads_open = *v == "1";
+  }
+  if (auto v = env("SEMMAP_LISTEN")) applyListen(*v, config);
+}
+
+void applyListen(const std::string& listen, DaemonConfig& config) {
+  const auto colon = listen.rfind(':');
+  if (colon == std::string::npos || colon == 0 || colon + 1 == listen.size())
+    badConfig("listen", "expected HOST:PORT, e.g. 127.0.0.1:8080, got '" + listen + "'");
+  std::string host = listen.substr(0, colon);
+  if (host.size() > 2 && host.front() == '[' && host.back() == ']') host = host.substr(1, host.size() - 2);
+  const std::string port_text = listen.substr(colon + 1);
+  int port = -1;
+  try {
+    std::size_t used = 0;
+    port = std::stoi(port_text, &used);
+    if (used != port_text.size()) port = -1;
+  } catch (const std::exception&) {
+    port = -1;
+  }
+  if (port < 0 || port > 65535) badConfig("listen", "port must be 0..65535, got '" + port_text + "'");
+  config.http.host = host;
+  config.http.port = port;
+}
+
+struct Daemon::Impl {
+  Impl(DaemonConfig config_in, LogFn log_fn) : config(std::move(config_in)), log(std::move(log_fn)) {
+    std::string why;
+    if (!config.isValid(&why)) throw Error(ErrorKind::kInvalidArgument, "config", why);
+    loadModel();
+    openSourceIfAny();
+    openMap();
+    if (model) {
+      ingest = std::make_unique<Ingest>(*map, model, model_id, config.ingest, metrics, log);
+    }
+    if (config.http.web_dir.empty()) config.http.web_dir = api::defaultWebDir();
+    api = std::make_unique<api::ApiServer>(*map, metrics, ingest.get(), config.http,
+                                           [this](const std::string& line) { log(line); });
+    port = api->bind();
+  }
+
+  DaemonConfig config;
+  Log log;
+  api::Metrics metrics;
+  std::shared_ptr<const Model> model;
+  std::string model_id;
+  std::unique_ptr<FrameSource> source;
+  std::optional<PoseReframer> reframe;
+  std::unique_ptr<SemanticMap> map;
+  std::unique_ptr<Ingest> ingest;
+  std::unique_ptr<api::ApiServer> api;
+  int port = -1;
+
+  std::mutex stop_mutex;
+  std::condition_variable stop_cv;
+  bool stop_requested = false;
+
+  void loadModel() {
+    if (!config.model_path) return;
+    std::ifstream in(*config.model_path, std::ios::binary);
+    if (!in) throw Error(ErrorKind::kNotFound, *config.model_path, "cannot open model file");
+    model = std::make_shared<const Model>(Model::read(in, *config.model_path));
+    model_id = stemOf(*config.model_path);
+    if (!model->provenance().created_utc.empty()) model_id += "@" + model->provenance().created_utc;
+  }
+
+  void openSourceIfAny() {
+    if (!config.source) return;
+    source = openSource(*config.source);
+    log("source " + *config.source + ": " + source->info().format + ", " + std::to_string(source->size()) + " frames");
+  }
+
+  void openMap() {
+    MapOptions options;
+    options.resolution_m = config.map_create.resolution_m;
+    options.tile_size_m = config.map_create.tile_size_m;
+    options.memory_budget_bytes = config.map_create.memory_budget_mb << 20;
+    options.model_id = model_id;
+    const bool exists = std::filesystem::exists(config.map_path);
+    if (!exists) {
+      std::optional<GeoPoint> origin = config.map_create.origin;
+      if (!origin && source) origin = source->info().geo_origin;
+      if (!origin)
+        throw Error(ErrorKind::kInvalidArgument, config.map_path,
+                    "map does not exist; to create it give map_create.origin in the config or a georeferenced --source");
+      options.origin = *origin;
+    }
+    map = SemanticMap::open(config.map_path, options, model ? model->classes() : ClassSet::defaultSet());
+    if (model && !(map->classes() == model->classes()))
+      throw Error(ErrorKind::kConflict, config.map_path, "the map's class set differs from the model's");
+    const MapInfo info = map->info();
+    log(std::string(exists ? "opened" : "created") + " map " + config.map_path + ": " + std::to_string(info.frames) +
+        " frames, " + std::to_string(info.voxels) + " voxels");
+    if (source && source->info().geo_origin && !sameOrigin(*source->info().geo_origin, info.origin))
+      reframe.emplace(*source->info().geo_origin, info.origin);
+  }
+
+  bool waitForStop(Clock::time_point until) {
+    std::unique_lock lock(stop_mutex);
+    return stop_cv.wait_until(lock, until, [&] { return stop_requested; });
+  }
+
+  /// Replays the source at its recorded rate (scaled by replay_speed), as a live sensor.
+  void feedSource() {
+    const double speed = config.ingest.replay_speed;
+    const auto start = Clock::now();
+    std::optional<std::int64_t> first_stamp;
+    std::size_t fed = 0;
+    for (std::size_t i = 0; i < source->size(); ++i) {
+      Frame frame;
+      try {
+        frame = source->frame(i);
+      } catch (const std::exception& e) {
+        log("source frame " + std::to_string(i) + " skipped: " + e.what());
+        metrics.frameDropped("source_error");
+        continue;
+      }
+      if (!first_stamp) first_stamp = frame.stamp_ns;
+      if (speed > 0) {
+        const double offset_s = static_cast<double>(frame.stamp_ns - *first_stamp) * 1e-9 / speed;
+        const auto due = start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(offset_s));
+        if (waitForStop(due)) return;
+      } else if (waitForStop(Clock::now())) {
+        return;
+      }
+      if (frame.pose && reframe) frame.pose = reframe->apply(*frame.pose);
+      const auto result = ingest->enqueue(std::move(frame), *config.source, /*wait_for_space=*/speed == 0);
+      if (result.accepted) ++fed;
+    }
+    log("source finished: " + std::to_string(fed) + " of " + std::to_string(source->size()) + " frames queued");
+  }
+
+  int run() {
+    log("listening on http://" + config.http.host + ":" + std::to_string(port) + " (" +
+        (ingest ? "ingest enabled" : "read-only: no model") + ")");
+    if (ingest) ingest->start();
+    std::thread http_thread([this] { api->run(); });
+    std::thread feeder;
+    if (source && ingest) feeder = std::thread([this] { feedSource(); });
+
+    {
+      std::unique_lock lock(stop_mutex);
+      stop_cv.wait(lock, [&] { return stop_requested; });
+    }
+    log("stopping: no new connections or frames; finishing requests and frames in hand");
+    if (feeder.joinable()) feeder.join();
+    api->stop();
+    http_thread.join();
+    std::uint64_t committed = 0;
+    if (ingest) {
+      ingest->stopAndDrain();
+      committed = ingest->committed();
+    }
+    map->flush();
+    const MapInfo info = map->info();
+    log("stopped: " + std::to_string(committed) + " frames committed this session (" +
+        std::to_string(metrics.framesDropped()) + " dropped); map holds " + std::to_string(info.frames) + " frames");
+    return 0;
+  }
+
+  void requestStop() {
+    std::lock_guard lock(stop_mutex);
+    stop_requested = true;
+    stop_cv.notify_all();
+  }
+};
+
+Daemon::Daemon(DaemonConfig config, LogFn log) : impl_(std::make_unique<Impl>(std::move(config), std::move(log))) {}
+Daemon::~Daemon() = default;
+int Daemon::port() const { return impl_->port; }
+int Daemon::run() { return impl_->run(); }
+void Daemon::requestStop() { impl_->requestStop(); }
+api::Metrics& Daemon::metrics() { return impl_->metrics; }
+void Daemon::setDriftScore(double score) { impl_->metrics.setDriftScore(score); }
+
+// ---------------------------------------------------------------------------------------------
+
+namespace {
+
+std::string utcNow() {
+  const auto now = std::chrono::system_clock::now();
+  const std::time_t t = std::chrono::system_clock::to_time_t(now);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+}  // namespace
+
+int runDaemonCommand(const std::vector<std::string>& args, const std::string& program) {
+  cli::ArgParser parser(program,
+                        "Serve a semantic map over HTTP and keep mapping: frames from --source (replayed at "
+                        "their recorded rate) and frames POSTed by robots are labelled and fused live.");
+  parser.option("map", "DB", "map file (SQLite); created when missing")
+      .option("model", "M", "model file (.smm); without it the map is served read-only")
+      .option("source", "PATH", "dataset, semmap log or sim: URI to map live, e.g. 'sim:street?frames=200'")
+      .option("config", "FILE", "JSON configuration (docs/api.md, \"Configuration\")")
+      .option("listen", "HOST:PORT", "address to serve on", "127.0.0.1:8080")
+      .epilog(
+          "Environment: SEMMAP_WRITE_TOKEN (bearer token for POST /v1/frames), SEMMAP_READ_TOKEN,\n"
+          "SEMMAP_READS_OPEN=0|1, SEMMAP_LISTEN. Precedence: defaults < --config < environment < flags.\n"
+          "SIGTERM / SIGINT: stop accepting, commit every accepted frame, exit 0.\n"
+          "Example:\n"
+          "  SEMMAP_WRITE_TOKEN=$(openssl rand -hex 16) semmapd --map city.db --model models/default.smm \\\n"
+          "      --source 'sim:street?frames=600'");
+  if (!parser.parse(args)) return 0;
+
+  DaemonConfig config;
+  if (auto file = parser.maybe("config")) applyConfigFile(*file, config);
+  applyEnvironment(config);
+  if (parser.has("listen")) applyListen(parser.get("listen"), config);
+  if (auto v = parser.maybe("map")) config.map_path = *v;
+  if (auto v = parser.maybe("model")) config.model_path = *v;
+  if (auto v = parser.maybe("source")) config.source = *v;
+  if (config.map_path.empty()) throw cli::UsageError("--map DB is required");
+
+  // Signals go to one thread that sigwait()s: block them before any other thread exists.
+  sigset_t stop_signals;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGTERM);
+  sigaddset(&stop_signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+
+  std::mutex log_mutex;
+  const auto log = [&log_mutex, program](const std::string& line) {
+    std::lock_guard lock(log_mutex);
+    std::cerr << utcNow() << " " << program << ": " << line << std::endl;
+  };
+  Daemon daemon(std::move(config), log);
+
+  std::atomic<bool> finished{false};
+  std::thread signal_thread([&] {
+    int sig = 0;
+    while (!finished) {
+      timespec wait{0, 200'000'000};
+      sig = sigtimedwait(&stop_signals, nullptr, &wait);
+      if (sig == SIGTERM || sig == SIGINT) {
+        log(std::string("received ") + (sig == SIGTERM ? "SIGTERM" : "SIGINT"));
+        daemon.requestStop();
+        return;
+      }
+    }
+  });
+  const int code = daemon.run();
+  finished = true;
+  signal_thread.join();
+  return code;
+}
+
+}  // namespace semmap::daemon

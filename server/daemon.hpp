@@ -1,0 +1,103 @@
+#pragma once
+// semmapd: the live semantic-mapping server.
+//
+//   source feeder ──▶ bounded frame queue ──▶ labelling workers ──▶ single map writer
+//   POST /v1/frames ─┘   (full: refuse + count)   (Labeller::label)     (SemanticMap::integrate)
+//   HTTP readers ─────────────────────────────────────────────── queries on the same map ──┘
+//
+// Frames from `--source` (any driver, log or `sim:` scene) are replayed at their recorded rate,
+// as a live sensor would deliver them; robots may push frames over HTTP as well. Labelling
+// runs on worker threads, one writer fuses and commits each frame in its own transaction, and
+// HTTP queries read the map concurrently, so a query never waits for a frame to be labelled.
+// When the queue is full a frame is refused (HTTP 503 + Retry-After) or, from the live source,
+// dropped; both are counted in /metrics.
+//
+// SIGTERM / SIGINT: stop accepting connections and frames, let requests in flight finish,
+// label and commit every frame already accepted (the queue is bounded, so this is bounded),
+// flush the map and exit 0. A frame answered 202 is therefore in the map after a clean stop;
+// GET /v1/frames/{id} says "fused" once it is committed and survives even a SIGKILL.
+//
+// Configuration: defaults < JSON config file (--config) < environment < command-line flags.
+// Every key is documented in docs/api.md ("Configuration"); unknown keys are errors.
+#include <cstddef>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "api/metrics.hpp"
+#include "api/server.hpp"
+#include "mapstore/semantic_map.hpp"
+#include "pipeline/geo.hpp"
+
+namespace semmap::daemon {
+
+struct IngestConfig {
+  std::size_t queue_capacity = 8;   // frames waiting for a worker; beyond: refused / dropped
+  int workers = 1;                  // labelling threads (each labels one frame at a time)
+  int labeller_threads = 2;         // threads inside one Labeller::label call
+  /// Replay speed of --source relative to its recorded stamps: 1 = real time (a live sensor),
+  /// 2 = twice as fast, 0 = as fast as the pipeline takes frames (no frame is dropped: the
+  /// feeder waits for queue space instead).
+  double replay_speed = 1.0;
+  std::size_t status_history = 10000;  // frame statuses remembered for GET /v1/frames/{id}
+  IntegrateOptions integrate;
+};
+
+struct MapCreateConfig {
+  /// Geodetic origin of a new map. Unset: the source's ENU origin (its first GPS fix).
+  std::optional<GeoPoint> origin;
+  double resolution_m = 0.1;
+  double tile_size_m = 64.0;
+  std::size_t memory_budget_mb = 512;
+};
+
+struct DaemonConfig {
+  std::string map_path;                  // --map (required)
+  std::optional<std::string> model_path; // --model; without it the server is read-only
+  std::optional<std::string> source;     // --source: dataset path, log or sim: URI
+  MapCreateConfig map_create;
+  IngestConfig ingest;
+  api::ApiOptions http;                  // host / port from --listen
+
+  bool isValid(std::string* why = nullptr) const;
+};
+
+/// Reads a JSON config file into `config` (only the keys present change). Throws
+/// semmap::Error naming the file and key on unknown keys, wrong types or bad values.
+void applyConfigFile(const std::string& path, DaemonConfig& config);
+/// SEMMAP_WRITE_TOKEN, SEMMAP_READ_TOKEN, SEMMAP_READS_OPEN (0/1), SEMMAP_LISTEN.
+void applyEnvironment(DaemonConfig& config);
+/// "HOST:PORT" → http.host / http.port. Throws Error(kInvalidArgument, "listen").
+void applyListen(const std::string& listen, DaemonConfig& config);
+
+class Daemon {
+ public:
+  /// Logs one line (server-side only; library code never prints).
+  using LogFn = std::function<void(const std::string&)>;
+
+  /// Opens (or creates) the map, loads the model, opens the source and binds the port; throws
+  /// semmap::Error when any of them fails, before any thread starts.
+  Daemon(DaemonConfig config, LogFn log);
+  ~Daemon();
+
+  /// The bound port (useful with port 0).
+  int port() const;
+  /// Serves until requestStop(); then drains and commits, returns 0 (1 on a fatal fault).
+  int run();
+  /// Asynchronous-signal-unsafe; call from a normal thread (the signal thread does).
+  void requestStop();
+
+  api::Metrics& metrics();
+  /// For the calibration drift check: published as semmap_calibration_drift_score.
+  void setDriftScore(double score);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// `semmapd` and `semmap serve`: flags, config, signals, run. Returns the exit code.
+int runDaemonCommand(const std::vector<std::string>& args, const std::string& program);
+
+}  // namespace semmap::daemon

@@ -1,0 +1,73 @@
+#include "pipeline/features.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <set>
+
+namespace semmap {
+namespace {
+
+using namespace feature_col;
+
+TEST(FeatureSpec, DimensionsOfTableThree) {
+  EXPECT_EQ(FeatureSpec{FeatureSetKind::kMinimal}.dims(), 33);
+  EXPECT_EQ(FeatureSpec{FeatureSetKind::kIcra07}.dims(), 35);
+  EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeom}.dims(), 36);
+  EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomTexture}.dims(), 36 + kDescriptorDims);
+}
+
+TEST(FeatureSpec, NamesRoundTrip) {
+  for (const char* name : {"minimal", "icra07", "extgeom", "extgeom-texture"}) {
+    const auto spec = FeatureSpec::fromName(name);
+    ASSERT_TRUE(spec.has_value()) << name;
+    EXPECT_EQ(spec->name(), name);
+  }
+  EXPECT_FALSE(FeatureSpec::fromName("").has_value());
+  EXPECT_FALSE(FeatureSpec::fromName("Minimal").has_value());
+  EXPECT_FALSE(FeatureSpec::fromName("surf").has_value());
+}
+
+TEST(FeatureSpec, ColumnsAreDistinctAscendingAndInRange) {
+  for (const auto kind : {FeatureSetKind::kMinimal, FeatureSetKind::kIcra07, FeatureSetKind::kExtGeom,
+                          FeatureSetKind::kExtGeomTexture}) {
+    const auto cols = FeatureSpec{kind}.columns();
+    EXPECT_TRUE(std::is_sorted(cols.begin(), cols.end()));
+    EXPECT_EQ(std::set<int>(cols.begin(), cols.end()).size(), cols.size());
+    EXPECT_GE(cols.front(), 0);
+    EXPECT_LT(cols.back(), kFullDims);
+  }
+}
+
+TEST(FeatureSpec, SetsContainWhatTableThreeSays) {
+  const auto has = [](FeatureSetKind kind, int col) {
+    const auto cols = FeatureSpec{kind}.columns();
+    return std::find(cols.begin(), cols.end(), col) != cols.end();
+  };
+  for (const auto kind : {FeatureSetKind::kMinimal, FeatureSetKind::kIcra07, FeatureSetKind::kExtGeom,
+                          FeatureSetKind::kExtGeomTexture}) {
+    // Minimal: normal orientation, image position, hue and saturation histograms.
+    EXPECT_TRUE(has(kind, kNormalCos));
+    EXPECT_TRUE(has(kind, kImageX) && has(kind, kImageY));
+    for (int b = 0; b < kBins; ++b) EXPECT_TRUE(has(kind, kHueHist + b) && has(kind, kSatHist + b));
+  }
+  EXPECT_TRUE(has(FeatureSetKind::kIcra07, kHueStd) && has(FeatureSetKind::kIcra07, kSatStd));
+  EXPECT_FALSE(has(FeatureSetKind::kIcra07, kHeight));
+  for (const auto kind : {FeatureSetKind::kExtGeom, FeatureSetKind::kExtGeomTexture}) {
+    EXPECT_TRUE(has(kind, kPlaneFit) && has(kind, kPatchSize) && has(kind, kHeight));
+    EXPECT_FALSE(has(kind, kHueStd));
+  }
+  EXPECT_TRUE(has(FeatureSetKind::kExtGeomTexture, kDescriptor + kDescriptorDims - 1));
+  EXPECT_FALSE(has(FeatureSetKind::kExtGeom, kDescriptor));
+  EXPECT_TRUE(FeatureSpec{FeatureSetKind::kExtGeomTexture}.needsDescriptor());
+  EXPECT_FALSE(FeatureSpec{FeatureSetKind::kExtGeom}.needsDescriptor());
+}
+
+TEST(FeatureSpec, AppearanceColumnsStartAtImagePosition) {
+  EXPECT_FALSE(FeatureSpec::isAppearanceColumn(kHeight));
+  EXPECT_TRUE(FeatureSpec::isAppearanceColumn(kImageX));
+  EXPECT_TRUE(FeatureSpec::isAppearanceColumn(kDescriptor));
+}
+
+}  // namespace
+}  // namespace semmap

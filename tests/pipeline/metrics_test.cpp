@@ -1,0 +1,1 @@
+// metrics tests: written with metrics.cpp

@@ -1,0 +1,1 @@
+// training tests: being written (learning)
