@@ -11,9 +11,9 @@ target_compile_definitions(semmap_api PRIVATE SEMMAP_WEB_DIR="${PROJECT_SOURCE_D
 target_sources(semmap_api PRIVATE
   auth.cpp
   base64.cpp
-  costmap_codec.cpp
   endpoints.cpp
   errors.cpp
+  export_files.cpp
   frame_codec.cpp
   guarded_server.cpp
   json_codec.cpp

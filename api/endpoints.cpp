@@ -3,7 +3,7 @@
 #include <cmath>
 #include <set>
 
-#include "api/costmap_codec.hpp"
+#include "api/export_files.hpp"
 #include "api/errors.hpp"
 #include "api/json_codec.hpp"
 #include "pipeline/error.hpp"
@@ -181,6 +181,7 @@ Reply Endpoints::costmap(const Params& params) const {
   if (!costs) invalid("costs", "is required, e.g. costs=pavement:0,tarmac:254,wall:254");
   request.class_costs = parseClassCosts(*costs, map_.classes());
   request.unknown_cost = static_cast<std::uint8_t>(q.integer("unknown_cost", 0, 255).value_or(255));
+  request.unlisted_cost = static_cast<std::uint8_t>(q.integer("unlisted_cost", 0, 254).value_or(request.unlisted_cost));
   const std::string format = q.choice("format", {"json", "png", "pgm", "yaml"}).value_or("json");
   q.rejectUnread();
 
@@ -190,26 +191,80 @@ Reply Endpoints::costmap(const Params& params) const {
     invalid("resolution_m", "the box would need " + std::to_string(static_cast<long long>(cells)) + " cells; the limit is " +
                                 std::to_string(limits_.max_costmap_cells) + " (use a coarser resolution or a smaller box)");
 
-  const Costmap map = fromStore([&] { return map_.costmap(request); });
   Reply r;
-  r.headers = {{"X-Costmap-Resolution-M", std::to_string(map.resolution_m)},
-               {"X-Costmap-Origin-Enu", std::to_string(map.origin_enu.x()) + "," + std::to_string(map.origin_enu.y())},
-               {"X-Costmap-Size", std::to_string(map.width) + "x" + std::to_string(map.height)}};
   if (format == "json") {
+    const Costmap map = fromStore([&] { return map_.costmap(request); });
     r.body = dump(costmapJson(map));
+    return r;
+  }
+  // The image formats are the map store's costmap export (the ROS map_server files that
+  // `semmap export --format costmap` writes), so both paths give identical bytes.
+  ExportOptions options;
+  options.costmap = request;
+  const ExportedFiles files = fromStore([&] {
+    return exportToMemory(map_, ExportFormat::kCostmap, "costmap.pgm", options, limits_.max_export_bytes);
+  });
+  if (format == "pgm") {
+    r.content_type = "image/x-portable-graymap";
+    r.body = files.bySuffix(".pgm").bytes;
+    r.headers.emplace_back("Content-Disposition", "attachment; filename=\"costmap.pgm\"");
   } else if (format == "png") {
     r.content_type = "image/png";
-    r.body = encodeCostmapPng(map);
+    r.body = pgmToPng(files.bySuffix(".pgm").bytes);
     r.headers.emplace_back("Content-Disposition", "inline; filename=\"costmap.png\"");
-  } else if (format == "pgm") {
-    r.content_type = "image/x-portable-graymap";
-    r.body = encodeCostmapPgm(map);
-    r.headers.emplace_back("Content-Disposition", "attachment; filename=\"costmap.pgm\"");
   } else {
     r.content_type = "application/yaml";
-    r.body = encodeCostmapYaml(map, "costmap.pgm");
+    r.body = files.bySuffix(".yaml").bytes;
     r.headers.emplace_back("Content-Disposition", "attachment; filename=\"costmap.yaml\"");
   }
+  return r;
+}
+
+Reply Endpoints::exportMap(const Params& params) const {
+  struct FormatInfo {
+    ExportFormat format;
+    const char* file;
+    const char* content_type;
+  };
+  static const std::map<std::string, FormatInfo> kFormats = {
+      {"ply", {ExportFormat::kPly, "map.ply", "application/octet-stream"}},
+      {"pcd", {ExportFormat::kPcd, "map.pcd", "application/octet-stream"}},
+      {"geojson", {ExportFormat::kGeoJson, "map.geojson", "application/geo+json"}},
+      {"ot", {ExportFormat::kSemanticOt, "map.ot", "application/octet-stream"}},
+      {"color-ot", {ExportFormat::kColorOt, "map_color.ot", "application/octet-stream"}}};
+  QueryReader q(params);
+  const auto format = q.choice("format", {"ply", "pcd", "geojson", "ot", "color-ot"});
+  if (!format) invalid("format", "is required: ply, pcd, geojson, ot or color-ot");
+  ExportOptions options;
+  if (q.has("bbox") || q.has("bbox_wgs84")) {
+    options.bbox_enu = readBox(q, to_enu_, limits_.box);
+  } else {
+    q.text("bbox");
+    q.text("bbox_wgs84");
+  }
+  options.min_confidence = q.number("min_confidence", {0.0, 1.0}).value_or(0.0);
+  options.binary = q.integer("ascii", 0, 1).value_or(0) == 0;
+  options.geojson_cell_m = q.number("geojson_cell_m", {0.05, 100.0}).value_or(options.geojson_cell_m);
+  q.rejectUnread();
+
+  std::unique_lock busy(export_mutex_, std::try_to_lock);
+  if (!busy.owns_lock()) {
+    Reply r = errorReply(clientError(503, "busy", "another export is running; retry shortly"));
+    r.headers.emplace_back("Retry-After", "5");
+    return r;
+  }
+  const FormatInfo& info = kFormats.at(*format);
+  const ExportedFiles files =
+      fromStore([&] { return exportToMemory(map_, info.format, info.file, options, limits_.max_export_bytes); });
+  Reply r;
+  r.content_type = info.content_type;
+  r.body = files.files.front().bytes;
+  r.headers = {{"Content-Disposition", std::string("attachment; filename=\"") + info.file + "\""},
+               {"X-Export-Voxels", std::to_string(files.result.voxels)}};
+  const Eigen::Vector3d& off = files.result.offset_enu;
+  if (!off.isZero())
+    r.headers.emplace_back("X-Export-Offset-Enu",
+                           std::to_string(off.x()) + "," + std::to_string(off.y()) + "," + std::to_string(off.z()));
   return r;
 }
 

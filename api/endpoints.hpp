@@ -7,6 +7,7 @@
 // for failures inside the map store (ErrorOrigin::kServer).
 #include <cstddef>
 #include <map>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <utility>
@@ -36,6 +37,7 @@ struct QueryLimits {
   std::size_t max_costmap_cells = 16u << 20;  // costmap: width × height
   double min_costmap_resolution_m = 0.05;
   double max_costmap_resolution_m = 100.0;
+  std::size_t max_export_bytes = 256u << 20;  // export / costmap files read into one response
   BoxLimits box;
 };
 
@@ -53,6 +55,9 @@ class Endpoints {
   Reply voxels(const Params& params) const;
   Reply describe(const Params& params) const;
   Reply costmap(const Params& params) const;
+  /// GET /v1/export: one export at a time (503 while another runs; they hold the map's read
+  /// lock for their whole duration).
+  Reply exportMap(const Params& params) const;
   /// POST /v1/frames: `content_type` selects JSON (`body`) or multipart (`parts`).
   Reply postFrame(const std::string& content_type, const std::string& body,
                   const std::optional<FrameParts>& parts) const;
@@ -66,6 +71,7 @@ class Endpoints {
   QueryLimits limits_;
   FrameLimits frame_limits_;
   GeoToEnu to_enu_;
+  mutable std::mutex export_mutex_;
 };
 
 /// Parses `costs=tarmac:254,pavement:0,wall:254`: class (any node) → cost 0..254. An inner

@@ -248,6 +248,9 @@ struct ApiServer::Impl {
     http->Get("/v1/costmap", wrap("/v1/costmap", Access::kRead, [this](const httplib::Request& r) {
       return endpoints.costmap(r.params);
     }));
+    http->Get("/v1/export", wrap("/v1/export", Access::kRead, [this](const httplib::Request& r) {
+      return endpoints.exportMap(r.params);
+    }));
     http->Get("/v1/map", wrap("/v1/map", Access::kRead, [this](const httplib::Request& r) {
       return endpoints.mapInfo(r.params);
     }));

@@ -10,3 +10,6 @@ endfunction()
 
 # perception front: Labeller::label and its stages on a real KITTI raw frame
 semmap_add_bench(semmap_labeller_bench SOURCES labeller_bench.cpp LIBS semmap::pipeline semmap::drivers)
+
+# synthetic street scenes: ms per sim:street frame (lidar + camera), opening a 1 km drive
+semmap_add_bench(semmap_sim_bench SOURCES sim_bench.cpp LIBS semmap::drivers)

@@ -189,7 +189,8 @@ void BM_SampleAndVote(benchmark::State& state) {
 }
 BENCHMARK(BM_SampleAndVote)->Unit(benchmark::kMillisecond);
 
-/// The whole Labeller::label. arg 0: default (fast) options; 1: the paper's exact method.
+/// The whole Labeller::label. arg 0: default (fast) options; 1: the paper's exact method;
+/// 2: default options on one thread (its CPU time is the whole work, even on a busy machine).
 void BM_Label(benchmark::State& state) {
   SEMMAP_NEED_FRAME(state);
   const auto model = realModel();
@@ -197,7 +198,8 @@ void BM_Label(benchmark::State& state) {
     state.SkipWithError("no model: set SEMMAP_MODEL or train models/default.smm");
     return;
   }
-  const LabellerOptions options = state.range(0) == 0 ? LabellerOptions{} : LabellerOptions::paperExact();
+  LabellerOptions options = state.range(0) == 1 ? LabellerOptions::paperExact() : LabellerOptions{};
+  if (state.range(0) == 2) options.threads = 1;
   const Labeller labeller(model, options);
   LabelledScan scan;
   std::vector<std::pair<std::string, double>> stage_sum;
@@ -212,7 +214,7 @@ void BM_Label(benchmark::State& state) {
   for (const auto& [stage, ms] : stage_sum) state.counters[stage + "_ms"] = ms / n;
   state.counters["labelled"] = static_cast<double>(scan.size());
 }
-BENCHMARK(BM_Label)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Label)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 

@@ -98,6 +98,19 @@ void requireSameStems(const std::vector<FrameFile>& a, const fs::path& dir_a, co
                   dir_b.string() + "; " + detail);
 }
 
+std::vector<fs::path> matchByStem(const std::vector<FrameFile>& keys, const fs::path& keys_dir,
+                                  const std::vector<FrameFile>& others) {
+  std::vector<fs::path> matched(keys.size());
+  std::size_t k = 0;
+  for (const FrameFile& other : others) {
+    while (k < keys.size() && stemLess(keys[k].stem, other.stem)) ++k;
+    if (k == keys.size() || keys[k].stem != other.stem)
+      throw Error(ErrorKind::kCorrupt, other.path.string(), "has no matching file '" + other.stem + ".*' in " + keys_dir.string());
+    matched[k] = other.path;
+  }
+  return matched;
+}
+
 fs::path findCalibrationFile(const std::string& name, const std::optional<std::string>& calib_dir,
                              const fs::path& default_dir) {
   std::error_code ec;

@@ -36,6 +36,12 @@ bool stemLess(const std::string& a, const std::string& b);
 void requireSameStems(const std::vector<FrameFile>& a, const std::filesystem::path& dir_a,
                       const std::vector<FrameFile>& b, const std::filesystem::path& dir_b);
 
+/// For each file of `keys`, the same-stem file of `others`, or an empty path when it has none
+/// (sparse ground truth: SemanticKITTI labels for some scans only). kCorrupt naming the first file
+/// of `others` whose stem is not among `keys` (a label without its scan).
+std::vector<std::filesystem::path> matchByStem(const std::vector<FrameFile>& keys, const std::filesystem::path& keys_dir,
+                                               const std::vector<FrameFile>& others);
+
 /// Where a calibration file is: `calib_dir/name` when calib_dir is given and holds it, else
 /// `default_dir/name`. kNotFound naming every place looked in (and the --calib flag) otherwise.
 std::filesystem::path findCalibrationFile(const std::string& name, const std::optional<std::string>& calib_dir,

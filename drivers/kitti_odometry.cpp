@@ -1,5 +1,6 @@
 #include "drivers/kitti_odometry.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <system_error>
 
@@ -67,7 +68,9 @@ std::vector<OdometryEntry> listEntries(const fs::path& sequence) {
   if (labels.present && !scans.present)
     throw Error(ErrorKind::kCorrupt, labels.dir.string(), "labels/ without velodyne/ scans");
   const Modality& key = scans.present ? scans : images;
-  if (labels.present) requireSameStems(scans.files, scans.dir, labels.files, labels.dir);
+  // Labels may cover only some scans (SemanticKITTI samples often label the first few).
+  const std::vector<fs::path> label_files = labels.present ? matchByStem(scans.files, scans.dir, labels.files)
+                                                           : std::vector<fs::path>(key.files.size());
   if (images.present && scans.present) requireSameStems(scans.files, scans.dir, images.files, images.dir);
   std::vector<OdometryEntry> entries(key.files.size());
   for (std::size_t i = 0; i < entries.size(); ++i) {
@@ -76,7 +79,7 @@ std::vector<OdometryEntry> listEntries(const fs::path& sequence) {
     entries[i].number = *number;
     entries[i].stem = key.files[i].stem;
     if (scans.present) entries[i].scan = scans.files[i].path;
-    if (labels.present) entries[i].labels = labels.files[i].path;
+    entries[i].labels = label_files[i];
     if (images.present) entries[i].image = images.files[i].path;
   }
   return entries;
@@ -261,7 +264,7 @@ std::unique_ptr<FrameSource> openKittiOdometry(const fs::path& path, const OpenO
   info.frames = entries.size();
   const OdometryEntry& first = entries.front();
   info.has_scans = !first.scan.empty();
-  info.has_point_labels = !first.labels.empty();
+  info.has_point_labels = std::any_of(entries.begin(), entries.end(), [](const OdometryEntry& e) { return !e.labels.empty(); });
   info.has_images = !first.image.empty();
   info.has_poses = first.pose.has_value();
   if (info.has_poses) {

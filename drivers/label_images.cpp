@@ -108,20 +108,16 @@ SourceInfo labelImageInfo(const std::string& format, const fs::path& path, const
   return info;
 }
 
-/// Appends the labelled images of one image folder; a label without its image is an error,
-/// an image without a label is skipped only when `labels_may_be_sparse`.
+/// Appends the labelled images of one image folder. A label without its image is an error; an
+/// image without a label is an error unless `labels_may_be_sparse` (then it is skipped).
 void pairImages(const fs::path& image_dir, const fs::path& label_dir, const std::string& id_prefix, bool labels_may_be_sparse,
                 std::vector<LabelledImage>* out) {
   const std::vector<FrameFile> images = listFrameFiles(image_dir, ".png");
   const std::vector<FrameFile> labels = listFrameFiles(label_dir, ".png");
   if (!labels_may_be_sparse) requireSameStems(images, image_dir, labels, label_dir);
-  std::size_t j = 0;
-  for (const FrameFile& label : labels) {
-    while (j < images.size() && stemLess(images[j].stem, label.stem)) ++j;
-    if (j == images.size() || images[j].stem != label.stem)
-      throw Error(ErrorKind::kCorrupt, label.path.string(), "label image has no image " + (image_dir / (label.stem + ".png")).string());
-    out->push_back({id_prefix + label.stem, images[j].path, label.path, 0});
-  }
+  const std::vector<fs::path> matched = matchByStem(images, image_dir, labels);
+  for (std::size_t i = 0; i < images.size(); ++i)
+    if (!matched[i].empty()) out->push_back({id_prefix + images[i].stem, images[i].path, matched[i], 0});
 }
 
 }  // namespace

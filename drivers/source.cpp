@@ -9,6 +9,8 @@
 #include "drivers/label_images.hpp"
 #include "drivers/log_format.hpp"
 #include "drivers/pointcloud_source.hpp"
+#include "drivers/sim/street.hpp"
+#include "drivers/sim/target.hpp"
 #include "pipeline/error.hpp"
 
 namespace semmap {
@@ -51,6 +53,8 @@ std::string detectFormat(const std::string& path) {
 }
 
 std::unique_ptr<FrameSource> openSource(const std::string& path, const OpenOptions& options) {
+  if (startsWith(path, "sim:street")) return openSimStreet(path);
+  if (startsWith(path, "sim:target")) return openSimTarget(path);
   if (startsWith(path, "sim:"))
     throw Error(ErrorKind::kUnsupported, path, "unknown synthetic scene (expected sim:street... or sim:target...)");
   std::error_code ec;

@@ -17,4 +17,7 @@ target_sources(semmap_mapstore PRIVATE
   store.cpp
   tile.cpp
   semantic_map.cpp
+  regions.cpp
+  export.cpp
+  json.cpp
 )

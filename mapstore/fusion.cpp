@@ -148,4 +148,17 @@ double coveredProbability(const ClassBelief& belief, const ClassSet& classes, Cl
   return sum;
 }
 
+ClassId specificClass(const ClassBelief& belief, const ClassSet& classes, double min_share) {
+  ClassId c = belief.best();
+  if (c.isIgnored() || !classes.contains(c)) return c;
+  double mass = belief.probability(c);
+  while (auto parent = classes.info(c).parent) {
+    const double parent_mass = coveredProbability(belief, classes, *parent);
+    if (mass >= min_share * parent_mass) break;
+    c = *parent;
+    mass = parent_mass;
+  }
+  return c;
+}
+
 }  // namespace semmap

@@ -74,4 +74,10 @@ void fuse(const FusionParams& params, std::span<const float> posterior, ClassBel
 /// Probability mass of every leaf that `node` covers (node may be a leaf or an inner node).
 double coveredProbability(const ClassBelief& belief, const ClassSet& classes, ClassId node);
 
+/// The most specific class the evidence supports: the arg-max leaf, unless it holds less than
+/// `min_share` of its parent's mass, then the parent (and so on up). Labels given at inner
+/// nodes (SemanticKITTI's `building` spread over the four wall leaves) thus read back as
+/// `wall`, not as whichever wall leaf won a tie. kIgnored when never observed.
+ClassId specificClass(const ClassBelief& belief, const ClassSet& classes, double min_share = 0.5);
+
 }  // namespace semmap

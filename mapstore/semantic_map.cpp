@@ -312,7 +312,7 @@ void SemanticMapImpl::flushLocked() {
 void SemanticMapImpl::flushTile(Tile& t) {
   if (!t.dirty()) return;
   const auto blob = t.serialise();
-  store_->writeTile(t.id(), applied_seq_, blob, t.statsBlob(num_classes_));
+  store_->writeTile(t.id(), applied_seq_, blob, t.statsBlob(classes_));
   t.markClean();
 }
 
@@ -407,7 +407,7 @@ VoxelHit SemanticMapImpl::hitOf(const IndexedVoxel& v, const LeafMask& mask, dou
   VoxelHit h;
   h.enu = grid_.centre(v.index);
   h.wgs84 = geo_->toWgs84(h.enu);
-  h.cls = v.belief.best();
+  h.cls = specificClass(v.belief, classes_);
   h.confidence = static_cast<float>(confidenceOf(v.belief, mask, num_classes_));
   h.observations = v.belief.observations;
   h.distance_m = distance;
@@ -495,18 +495,16 @@ std::vector<VoxelHit> SemanticMapImpl::box(const BoxQuery& q) const {
   forEachVoxel(q.box_enu, [&](const MapVoxel& v) {
     const ClassId best = v.belief.best();
     if (mask && !(*mask)[best.value]) return;
-    LeafMask own;
-    own[best.value] = true;
-    if (confidenceOf(v.belief, mask ? *mask : own, num_classes_) < q.min_confidence) return;
+    const LeafMask own = mask ? *mask : maskOf(specificClass(v.belief, classes_));
+    if (confidenceOf(v.belief, own, num_classes_) < q.min_confidence) return;
     found.emplace_back(VoxelGrid::pack(v.index), v);
   });
   std::sort(found.begin(), found.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
   std::vector<VoxelHit> hits;
   for (std::size_t i = q.offset; i < found.size() && hits.size() < q.limit; ++i) {
     const MapVoxel& v = found[i].second;
-    LeafMask own;
-    own[v.belief.best().value] = true;
-    hits.push_back(hitOf(IndexedVoxel{v.index, v.belief, v.occupancy}, mask ? *mask : own, 0.0));
+    const LeafMask own = mask ? *mask : maskOf(specificClass(v.belief, classes_));
+    hits.push_back(hitOf(IndexedVoxel{v.index, v.belief, v.occupancy}, own, 0.0));
   }
   return hits;
 }
@@ -517,7 +515,7 @@ PlaceDescription SemanticMapImpl::describe(const Eigen::Vector3d& at, double rad
   if (!(radius_m > 0 && radius_m <= 1000)) throw Error(ErrorKind::kInvalidArgument, "radius_m", "must be in (0, 1000]");
   if (!(options.min_fraction >= 0 && options.min_fraction <= 1) || options.max_classes == 0)
     throw Error(ErrorKind::kInvalidArgument, "min_fraction / max_classes", "must be in [0,1] / positive");
-  std::vector<std::int64_t> counts(num_classes_, 0);
+  std::vector<std::int64_t> counts(classes_.size(), 0);  // by the most specific supported class
   {
     std::shared_lock state(state_mutex_);
     const Eigen::Vector3d r = Eigen::Vector3d::Constant(radius_m);
@@ -527,13 +525,15 @@ PlaceDescription SemanticMapImpl::describe(const Eigen::Vector3d& at, double rad
       const auto idx = t->index(num_classes_);
       const Eigen::Vector3f local = (at - t->origin()).cast<float>();
       for (std::size_t c = 0; c < num_classes_; ++c)
-        idx->trees[c].radius(local, static_cast<float>(radius_m), [&](std::uint32_t, float) { ++counts[c]; });
+        idx->trees[c].radius(local, static_cast<float>(radius_m), [&](std::uint32_t i, float) {
+          ++counts[specificClass(idx->voxels[c][i].belief, classes_).value];
+        });
     }
   }
   PlaceDescription d;
   for (auto n : counts) d.voxels += n;
   if (d.voxels == 0) return d;
-  for (std::size_t c = 0; c < num_classes_; ++c)
+  for (std::size_t c = 0; c < counts.size(); ++c)
     if (counts[c] > 0) d.fractions.emplace_back(ClassId(static_cast<std::uint8_t>(c)), double(counts[c]) / double(d.voxels));
   std::stable_sort(d.fractions.begin(), d.fractions.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
   std::size_t named = 0;
@@ -552,8 +552,7 @@ std::optional<VoxelHit> SemanticMapImpl::voxelAt(const Eigen::Vector3d& enu) con
   if (!t) return std::nullopt;
   const SemanticOcTreeNode* node = t->tree().search(grid_.localKey(g, t->key()));
   if (!node || !node->belief().observed() || !t->tree().isNodeOccupied(node)) return std::nullopt;
-  LeafMask own;
-  own[node->belief().best().value] = true;
+  const LeafMask own = maskOf(specificClass(node->belief(), classes_));
   return hitOf(IndexedVoxel{g, node->belief(), static_cast<float>(node->getOccupancy())}, own,
                (grid_.centre(g) - enu).norm());
 }
@@ -609,7 +608,7 @@ MapInfo SemanticMapImpl::info() const {
   mi.tile_size_m = options_.tile_size_m;
   mi.model_id = options_.model_id;
   mi.schema_version = store_->meta().schema_version;
-  std::vector<std::int64_t> counts(num_classes_, 0);
+  std::vector<std::int64_t> counts(classes_.size(), 0);
   std::shared_lock state(state_mutex_);
   std::vector<StoredTile> rows;
   {
@@ -623,15 +622,20 @@ MapInfo SemanticMapImpl::info() const {
     mi.bounds_enu.extend(row.bounds_enu);
     std::vector<std::int64_t> c;
     if (auto t = cachedTile(row.key)) {
-      c = t->classCounts(num_classes_);
+      c = t->classCounts(classes_);
     } else if (row.applied_seq >= row.last_frame_seq && !row.stats.empty()) {
       c = Tile::parseStats(row.stats);
     } else if (auto t2 = tile(row.key)) {
-      c = t2->classCounts(num_classes_);
+      c = t2->classCounts(classes_);
     }
     for (std::size_t i = 0; i < std::min(c.size(), counts.size()); ++i) counts[i] += c[i];
   }
-  for (std::size_t i = 0; i < num_classes_; ++i) {
+  {
+    std::lock_guard c(cache_mutex_);
+    mi.loaded_tiles = static_cast<std::int64_t>(cache_.size());
+    mi.loaded_bytes = static_cast<std::int64_t>(cached_bytes_);
+  }
+  for (std::size_t i = 0; i < counts.size(); ++i) {
     mi.class_voxel_counts.emplace_back(classes_.info(ClassId(static_cast<std::uint8_t>(i))).name, counts[i]);
     mi.voxels += counts[i];
   }

@@ -67,6 +67,7 @@ struct MapInfo {
   double resolution_m = 0;
   double tile_size_m = 0;
   Eigen::AlignedBox3d bounds_enu;  // empty when the map is empty
+  /// Labelled voxels per class node (leaves and inner nodes, by specificClass()), every node listed.
   std::vector<std::pair<std::string, std::int64_t>> class_voxel_counts;
   std::int64_t voxels = 0;
   std::int64_t tiles = 0;
@@ -74,13 +75,17 @@ struct MapInfo {
   std::vector<RunInfo> runs;
   std::string model_id;
   int schema_version = 0;
+  /// Tiles in memory now and their estimated size (tree nodes + query index) [bytes].
+  std::int64_t loaded_tiles = 0;
+  std::int64_t loaded_bytes = 0;
 };
 
 struct VoxelHit {
   Eigen::Vector3d enu;   // voxel centre [m]
   GeoPoint wgs84;
-  ClassId cls;
-  float confidence = 0;  // fused posterior of cls in [0,1]
+  ClassId cls;           // the most specific class the fused belief supports (specificClass)
+  float confidence = 0;  // fused posterior of the queried class (nearest with an inner node:
+                         // summed over its leaves), else of cls, in [0,1]
   std::uint32_t observations = 0;
   double distance_m = 0;  // from the query point (0 for box queries)
 };

@@ -157,15 +157,16 @@ std::shared_ptr<const TileIndex> Tile::index(std::size_t num_classes) const {
   return index_;
 }
 
-std::vector<std::int64_t> Tile::classCounts(std::size_t num_classes) const {
-  std::vector<std::int64_t> counts(num_classes, 0);
-  const auto idx = index(num_classes);
-  for (std::size_t c = 0; c < num_classes; ++c) counts[c] = static_cast<std::int64_t>(idx->voxels[c].size());
+std::vector<std::int64_t> Tile::classCounts(const ClassSet& classes) const {
+  std::vector<std::int64_t> counts(classes.size(), 0);
+  const auto idx = index(classes.numLeaves());
+  for (const auto& voxels : idx->voxels)
+    for (const auto& v : voxels) ++counts[specificClass(v.belief, classes).value];
   return counts;
 }
 
-std::vector<std::uint8_t> Tile::statsBlob(std::size_t num_classes) const {
-  const auto counts = classCounts(num_classes);
+std::vector<std::uint8_t> Tile::statsBlob(const ClassSet& classes) const {
+  const auto counts = classCounts(classes);
   std::vector<std::uint8_t> out(counts.size() * 8);
   std::memcpy(out.data(), counts.data(), out.size());
   return out;

@@ -44,8 +44,8 @@ class Tile {
   void restore(std::span<const std::uint8_t> blob, const std::string& where);
   /// Serialised tree (inner occupancy updated, losslessly pruned) for the store.
   std::vector<std::uint8_t> serialise();
-  /// Per-class counts of labelled occupied voxels, as stored in tiles.stats.
-  std::vector<std::uint8_t> statsBlob(std::size_t num_classes) const;
+  /// Counts of labelled occupied voxels per class node (classCounts), as stored in tiles.stats.
+  std::vector<std::uint8_t> statsBlob(const ClassSet& classes) const;
   static std::vector<std::int64_t> parseStats(std::span<const std::uint8_t> blob);
 
   /// Applies a frame's changes inside this tile: misses on its free voxels (sorted pack
@@ -57,8 +57,9 @@ class Tile {
   std::shared_ptr<const TileIndex> index(std::size_t num_classes) const;
   /// Visits every labelled occupied leaf voxel (global index, node).
   void forEachLabelled(const std::function<void(const VoxelIndex&, const SemanticOcTreeNode&)>& visit) const;
-  /// Counts of labelled occupied voxels by leaf.
-  std::vector<std::int64_t> classCounts(std::size_t num_classes) const;
+  /// Counts of labelled occupied voxels by the most specific class their belief supports
+  /// (specificClass), indexed by class node id (classes.size() entries).
+  std::vector<std::int64_t> classCounts(const ClassSet& classes) const;
 
   std::int64_t id() const { return id_; }
   const TileKey& key() const { return key_; }

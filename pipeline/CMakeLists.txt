@@ -44,4 +44,7 @@ target_sources(semmap_pipeline PRIVATE
   calib/scan_rings.cpp
   calib/laser_target.cpp
   calib/image_target.cpp
+  calib/target_calibration.cpp
+  calib/extrinsic_error.cpp
+  calib/edge_alignment.cpp
 )

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cassert>
 #include <cmath>
+#include <limits>
 
 namespace semmap {
 namespace {
@@ -18,20 +19,25 @@ float quantile(std::vector<float> v, double q) {
   return v[k];
 }
 
-/// `steps` thresholds t_k = lo + (k+1)·Δ: "x < t_k" is true for every datum at the top end.
-std::vector<float> upperGrid(float lo, float hi, int steps) {
-  const float delta = (hi - lo) / static_cast<float>(steps);
+/// `steps` thresholds from lo to hi inclusive. The ends reach the extremes of the rule: for
+/// heights, "x < t_0" holds for (almost) nothing and "x < t_last" for everything; for cosines,
+/// "x > t_0" holds for everything and "x > t_last" for (almost) nothing.
+std::vector<float> evenGrid(float lo, float hi, int steps) {
+  const float delta = (hi - lo) / static_cast<float>(steps - 1);
   std::vector<float> g(static_cast<std::size_t>(steps));
-  for (int k = 0; k < steps; ++k) g[static_cast<std::size_t>(k)] = lo + static_cast<float>(k + 1) * delta;
+  for (int k = 0; k < steps; ++k) g[static_cast<std::size_t>(k)] = lo + static_cast<float>(k) * delta;
+  g.back() = hi;
+  return g;
+}
+
+std::vector<float> upperGrid(float lo, float hi, int steps) {
+  std::vector<float> g = evenGrid(lo, hi, steps);
   g.back() = std::nextafter(hi, std::numeric_limits<float>::infinity());
   return g;
 }
 
-/// `steps` thresholds t_j = lo + j·Δ: "x > t_0" is true for every datum above the bottom end.
 std::vector<float> lowerGrid(float lo, float hi, int steps) {
-  const float delta = (hi - lo) / static_cast<float>(steps);
-  std::vector<float> g(static_cast<std::size_t>(steps));
-  for (int j = 0; j < steps; ++j) g[static_cast<std::size_t>(j)] = lo + static_cast<float>(j) * delta;
+  std::vector<float> g = evenGrid(lo, hi, steps);
   g.front() = std::nextafter(lo, -std::numeric_limits<float>::infinity());
   return g;
 }

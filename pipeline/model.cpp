@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 #include <istream>
+#include <limits>
 #include <numeric>
 #include <ostream>
 #include <sstream>
@@ -489,6 +490,31 @@ Eigen::MatrixXf expertLeafPosterior(const ExpertPlan& plan, const Eigen::MatrixX
   return q;
 }
 
+/// Within each group of leaves (a coarse target such as `wall`), scales the row so that the
+/// group's most probable leaf carries the whole group mass: the arg-max over leaves is then the
+/// most probable target first and its most probable leaf second, instead of penalising a coarse
+/// target for having several leaves to share its mass among. Leaves with group -1 are left alone.
+void decisionNormalise(Eigen::MatrixXf& p, const std::vector<int>& group) {
+  std::vector<int> ids;
+  for (int g : group)
+    if (g >= 0 && std::find(ids.begin(), ids.end(), g) == ids.end()) ids.push_back(g);
+  for (int g : ids) {
+    std::vector<Eigen::Index> members;
+    for (std::size_t l = 0; l < group.size(); ++l)
+      if (group[l] == g) members.push_back(static_cast<Eigen::Index>(l));
+    if (members.size() < 2) continue;
+    for (Eigen::Index i = 0; i < p.rows(); ++i) {
+      float sum = 0, best = 0;
+      for (auto l : members) {
+        sum += p(i, l);
+        best = std::max(best, p(i, l));
+      }
+      if (best <= 0) continue;
+      for (auto l : members) p(i, l) *= sum / best;
+    }
+  }
+}
+
 void normaliseRows(Eigen::MatrixXf& p, const std::vector<std::uint8_t>& allowed) {
   for (Eigen::Index i = 0; i < p.rows(); ++i) {
     const float s = p.row(i).sum();
@@ -529,6 +555,7 @@ struct Model::Impl {
   }
   Eigen::MatrixXf branchPosterior(const FeatureMatrix& full, const std::vector<Eigen::Index>& rows, Branch b,
                                   const std::vector<ExpertKind>& kinds, const ClassifyOptions& options) const;
+  std::vector<int> decisionGroups(const std::vector<std::size_t>& used) const;
 };
 
 Eigen::MatrixXf Model::Impl::branchPosterior(const FeatureMatrix& full, const std::vector<Eigen::Index>& rows, Branch b,
@@ -571,8 +598,28 @@ Eigen::MatrixXf Model::Impl::branchPosterior(const FeatureMatrix& full, const st
   }
   for (std::size_t l = 0; l < n_leaves; ++l)
     if (!mask[l]) p.col(static_cast<Eigen::Index>(l)).setZero();
+  decisionNormalise(p, decisionGroups(used));
   normaliseRows(p, mask);  // no expert, or all zero: uniform over the branch
   return p;
+}
+
+std::vector<int> Model::Impl::decisionGroups(const std::vector<std::size_t>& used) const {
+  // Group of a leaf: the finest top-level target covering it among the experts used.
+  const std::size_t n_leaves = c.classes.numLeaves();
+  std::vector<int> group(n_leaves, -1), group_size(n_leaves, std::numeric_limits<int>::max());
+  for (std::size_t idx : used) {
+    const ExpertPlan& plan = plans[idx];
+    for (std::size_t l = 0; l < n_leaves; ++l) {
+      const int t = plan.leaf_top[l];
+      if (t < 0) continue;
+      const int size = plan.top_leaf_count[static_cast<std::size_t>(t)];
+      if (size < group_size[l]) {
+        group_size[l] = size;
+        group[l] = c.experts[idx].classifiers[static_cast<std::size_t>(plan.top[static_cast<std::size_t>(t)])].target.value;
+      }
+    }
+  }
+  return group;
 }
 
 Model::Model() : impl_(std::make_unique<Impl>()) { impl_->derive(); }

@@ -64,7 +64,10 @@ enum class Evidence : std::uint8_t { kGeometryAndAppearance, kGeometryOnly, kApp
 // An expert's top-level targets are disjoint nodes of the ClassSet (a target may be an inner
 // node such as `wall` when its data label that coarsely); an inner target may be refined by
 // one-vs-all classifiers among its leaves. Posteriors of experts are combined as a product of
-// likelihoods (posterior / the expert's training prior), renormalised.
+// likelihoods (posterior / the expert's training prior), renormalised. Within a coarse target
+// the leaves' values are then scaled so that its most probable leaf carries the target's whole
+// mass (rows renormalised): the arg-max leaf is the most probable target's most probable leaf,
+// and a coarse target is not penalised for sharing its mass among several leaves.
 
 enum class ExpertKind : std::uint8_t { kGeometry = 0, kAppearance = 1, kFull = 2, kSplitter = 3 };
 enum class Branch : std::uint8_t { kGround = 0, kNonGround = 1, kAll = 2 };

@@ -1,1 +1,141 @@
-// plots: being written (learning)
+#include "pipeline/plots.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <opencv2/imgproc.hpp>
+
+namespace semmap {
+namespace {
+
+const cv::Scalar kBlack(0, 0, 0), kWhite(255, 255, 255), kGrey(160, 160, 160);
+constexpr int kFont = cv::FONT_HERSHEY_SIMPLEX;
+
+/// White → dark blue ramp for values in [0, 1].
+cv::Scalar heat(double v) {
+  v = std::clamp(std::isfinite(v) ? v : 0.0, 0.0, 1.0);
+  return cv::Scalar(255.0 - 75.0 * v, 255.0 - 200.0 * v, 255.0 - 235.0 * v);
+}
+
+void text(cv::Mat& img, const std::string& s, cv::Point at, double scale = 0.4, const cv::Scalar& colour = kBlack) {
+  cv::putText(img, s, at, kFont, scale, colour, 1, cv::LINE_AA);
+}
+
+/// Text rotated by 90° (reading bottom-up), for column headers.
+void verticalText(cv::Mat& img, const std::string& s, cv::Point bottom_left, double scale = 0.4) {
+  int base = 0;
+  const cv::Size sz = cv::getTextSize(s, kFont, scale, 1, &base);
+  cv::Mat patch(sz.height + base + 2, sz.width + 2, CV_8UC3, kWhite);
+  text(patch, s, cv::Point(1, sz.height + 1), scale);
+  cv::Mat rotated;
+  cv::rotate(patch, rotated, cv::ROTATE_90_COUNTERCLOCKWISE);
+  const cv::Rect dst(bottom_left.x, bottom_left.y - rotated.rows, rotated.cols, rotated.rows);
+  const cv::Rect clipped = dst & cv::Rect(0, 0, img.cols, img.rows);
+  if (clipped.area() > 0) rotated(cv::Rect(clipped.x - dst.x, clipped.y - dst.y, clipped.width, clipped.height)).copyTo(img(clipped));
+}
+
+int longestText(const std::vector<std::string>& names, double scale) {
+  int w = 0, base = 0;
+  for (const auto& n : names) w = std::max(w, cv::getTextSize(n, kFont, scale, 1, &base).width);
+  return w;
+}
+
+}  // namespace
+
+cv::Mat plotConfusionMatrix(const Eigen::MatrixXd& m, const std::vector<std::string>& rows, const std::vector<std::string>& cols,
+                            const std::string& title) {
+  const int cell = 44;
+  const int left = longestText(rows, 0.4) + 16, top = longestText(cols, 0.4) + 40;
+  const int w = left + cell * static_cast<int>(m.cols()) + 10, h = top + cell * static_cast<int>(m.rows()) + 30;
+  cv::Mat img(h, w, CV_8UC3, kWhite);
+  text(img, title, cv::Point(8, 18), 0.5);
+  for (Eigen::Index r = 0; r < m.rows(); ++r) {
+    text(img, r < static_cast<Eigen::Index>(rows.size()) ? rows[static_cast<std::size_t>(r)] : "?",
+         cv::Point(6, top + static_cast<int>(r) * cell + cell / 2 + 4));
+    for (Eigen::Index c = 0; c < m.cols(); ++c) {
+      const cv::Rect box(left + static_cast<int>(c) * cell, top + static_cast<int>(r) * cell, cell, cell);
+      const double v = m(r, c);
+      cv::rectangle(img, box, heat(v), cv::FILLED);
+      cv::rectangle(img, box, kGrey, 1);
+      if (r == c) cv::rectangle(img, box, kBlack, 2);
+      char buf[16];
+      std::snprintf(buf, sizeof buf, "%.0f", 100.0 * (std::isfinite(v) ? v : 0.0));
+      text(img, buf, cv::Point(box.x + 8, box.y + cell / 2 + 5), 0.42, v > 0.55 ? kWhite : kBlack);
+    }
+  }
+  for (Eigen::Index c = 0; c < m.cols(); ++c)
+    verticalText(img, c < static_cast<Eigen::Index>(cols.size()) ? cols[static_cast<std::size_t>(c)] : "?",
+                 cv::Point(left + static_cast<int>(c) * cell + cell / 2 - 7, top - 4));
+  text(img, "rows: predicted, columns: ground truth (%)", cv::Point(8, h - 10), 0.4);
+  return img;
+}
+
+cv::Mat plotRocCurves(const std::vector<std::pair<std::string, RocCurve>>& curves, const ClassSet& classes,
+                      const std::string& title) {
+  const int size = 420, left = 50, top = 34, legend = 270;
+  cv::Mat img(top + size + 50, left + size + legend, CV_8UC3, kWhite);
+  text(img, title, cv::Point(8, 20), 0.5);
+  auto px = [&](double fpr, double tpr) {
+    return cv::Point(left + static_cast<int>(std::lround(fpr * size)), top + size - static_cast<int>(std::lround(tpr * size)));
+  };
+  cv::rectangle(img, px(0, 1), px(1, 0), kBlack, 1);
+  cv::line(img, px(0, 0), px(1, 1), kGrey, 1, cv::LINE_AA);
+  for (int k = 0; k <= 10; k += 2) {
+    char buf[8];
+    std::snprintf(buf, sizeof buf, "%.1f", k / 10.0);
+    text(img, buf, px(k / 10.0, 0) + cv::Point(-10, 16), 0.35);
+    text(img, buf, px(0, k / 10.0) + cv::Point(-30, 4), 0.35);
+  }
+  text(img, "false positive rate", cv::Point(left + size / 2 - 60, top + size + 36), 0.4);
+  int row = 0;
+  for (const auto& [name, roc] : curves) {
+    cv::Scalar colour = kGrey;
+    if (auto id = classes.find(name)) {
+      const Rgb c = classes.info(*id).color;
+      colour = cv::Scalar(c.b, c.g, c.r);
+    }
+    for (std::size_t i = 1; i < roc.fpr.size(); ++i)
+      cv::line(img, px(roc.fpr[i - 1], roc.tpr[i - 1]), px(roc.fpr[i], roc.tpr[i]), colour, 2, cv::LINE_AA);
+    char buf[96];
+    std::snprintf(buf, sizeof buf, "%s  AUC %.4f +- %.4f", name.c_str(), roc.auc_mean, roc.auc_stderr);
+    const cv::Point at(left + size + 16, top + 14 + 20 * row++);
+    cv::line(img, at + cv::Point(0, -4), at + cv::Point(18, -4), colour, 3);
+    text(img, buf, at + cv::Point(24, 0), 0.38);
+  }
+  return img;
+}
+
+cv::Mat plotGroundSplitError(const GroundSplitFit& fit) {
+  const int cell = 4, left = 60, top = 30;
+  const int n_h = static_cast<int>(fit.error.rows()), n_c = static_cast<int>(fit.error.cols());
+  cv::Mat img(top + n_c * cell + 50, left + n_h * cell + 20, CV_8UC3, kWhite);
+  text(img, "p(error) over thresholds: x = height [m], y = normal cos", cv::Point(8, 18), 0.42);
+  const double max_err = fit.error.size() ? fit.error.maxCoeff() : 1.0;
+  for (int k = 0; k < n_h; ++k)
+    for (int j = 0; j < n_c; ++j)
+      cv::rectangle(img, cv::Rect(left + k * cell, top + (n_c - 1 - j) * cell, cell, cell),
+                    heat(max_err > 0 ? fit.error(k, j) / max_err : 0.0), cv::FILLED);
+  if (n_h > 0 && n_c > 0) {
+    int bk = 0, bj = 0;
+    for (int k = 0; k < n_h; ++k)
+      if (fit.height_grid[static_cast<std::size_t>(k)] == fit.split.max_height_m) bk = k;
+    for (int j = 0; j < n_c; ++j)
+      if (fit.cos_grid[static_cast<std::size_t>(j)] == fit.split.min_normal_cos) bj = j;
+    cv::circle(img, cv::Point(left + bk * cell + cell / 2, top + (n_c - 1 - bj) * cell + cell / 2), 5, cv::Scalar(0, 0, 255), 2);
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "%.2f", fit.height_grid.front());
+    text(img, buf, cv::Point(left - 10, top + n_c * cell + 16), 0.35);
+    std::snprintf(buf, sizeof buf, "%.2f", fit.height_grid.back());
+    text(img, buf, cv::Point(left + n_h * cell - 20, top + n_c * cell + 16), 0.35);
+    std::snprintf(buf, sizeof buf, "%.2f", fit.cos_grid.front());
+    text(img, buf, cv::Point(8, top + n_c * cell), 0.35);
+    std::snprintf(buf, sizeof buf, "%.2f", fit.cos_grid.back());
+    text(img, buf, cv::Point(8, top + 8), 0.35);
+    std::snprintf(buf, sizeof buf, "min %.2f %% at h < %.2f m, cos > %.2f", 100.0 * fit.split.training_error, fit.split.max_height_m,
+                  fit.split.min_normal_cos);
+    text(img, buf, cv::Point(left, top + n_c * cell + 36), 0.4);
+  }
+  return img;
+}
+
+}  // namespace semmap

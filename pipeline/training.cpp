@@ -65,8 +65,8 @@ GridSearchOptions TrainingOptions::gridOptions() const {
     g.gamma_factors = {1.0 / 32, 1.0 / 8, 0.5, 2.0, 8.0};
     g.max_per_class = 0;
   } else {
-    g.C_values = {1.0, 8.0, 64.0};
-    g.gamma_factors = {0.25, 1.0, 4.0};
+    g.C_values = {2.0, 16.0, 128.0};
+    g.gamma_factors = {0.5, 2.0, 8.0};
     g.max_per_class = 1000;
   }
   g.folds = folds;
@@ -138,8 +138,10 @@ void samplePixels(const cv::Mat& pixel_labels, const PixelSampleOptions& options
   if (pixel_labels.empty()) return;
   if (pixel_labels.type() != CV_8UC1) throw Error(ErrorKind::kInvalidArgument, "pixel_labels", "expected a CV_8UC1 label image");
   // Interior pixels: the label is constant over the (2m+1)² square around them.
-  cv::Mat lo = pixel_labels, hi = pixel_labels;
-  if (options.boundary_margin_px > 0) {
+  cv::Mat lo, hi;  // fresh buffers: erode/dilate must not write into the labels they read
+  if (options.boundary_margin_px == 0) {
+    lo = hi = pixel_labels;
+  } else {
     const int k = 2 * options.boundary_margin_px + 1;
     const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k));
     cv::erode(pixel_labels, lo, kernel);
@@ -231,28 +233,29 @@ void checkLabels(const Frame& frame, const std::vector<ClassId>& labels, const C
 
 }  // namespace
 
-std::vector<LabelledRows> extractTrainingRows(const Frame& frame, const SampleExtractionOptions& options) {
+FrameTrainingData extractTrainingData(const Frame& frame, const SampleExtractionOptions& options) {
   assert(options.isValid());
-  std::vector<LabelledRows> out;
+  FrameTrainingData data;
+  std::vector<LabelledRows>& out = data.rows;
   std::mt19937 rng(options.seed);
   const AppearanceOptions appearance = appearanceFor(frame, options.appearance);
   const ClassSet& classes = ClassSet::defaultSet();
 
   if (!frame.hasScan()) {
-    if (!frame.hasImage() || frame.pixel_labels.empty()) return out;
+    if (!frame.hasImage() || frame.pixel_labels.empty()) return data;
     if (frame.pixel_labels.size() != frame.image_bgr.size())
       throw Error(ErrorKind::kInvalidArgument, frame.id + ": pixel_labels", "label image size differs from the image");
     std::vector<Eigen::Vector2f> uv;
     std::vector<ClassId> labels;
     samplePixels(frame.pixel_labels, options.pixels, options.seed, &uv, &labels);
-    if (uv.empty()) return out;
+    if (uv.empty()) return data;
     LabelledRows rows;
     rows.kind = SampleKind::kImageOnly;
     rows.full = FeatureMatrix::Zero(static_cast<Eigen::Index>(uv.size()), feature_col::kFullDims);
     computeAppearanceFeatures(frame.image_bgr, uv, {}, appearance, rows.full);
     rows.labels = std::move(labels);
     out.push_back(std::move(rows));
-    return out;
+    return data;
   }
 
   const bool with_image = frame.hasImage() && frame.camera.isValid();
@@ -268,10 +271,20 @@ std::vector<LabelledRows> extractTrainingRows(const Frame& frame, const SampleEx
     if (labels[i].isIgnored()) continue;
     (in_image[i] ? image_rows : scan_rows).push_back(static_cast<std::uint32_t>(i));
   }
-  if (image_rows.empty() && scan_rows.empty()) return out;
+  if (image_rows.empty() && scan_rows.empty()) return data;
 
   FeatureMatrix full;
   computeGeometricFeatures(frame.points_lidar, options.planes, full);
+
+  std::vector<std::uint32_t> labelled(image_rows);
+  labelled.insert(labelled.end(), scan_rows.begin(), scan_rows.end());
+  std::shuffle(labelled.begin(), labelled.end(), rng);
+  labelled.resize(std::min(labelled.size(), static_cast<std::size_t>(options.max_ground_points)));
+  for (auto r : labelled) {
+    data.ground.height_m.push_back(full(r, feature_col::kHeight));
+    data.ground.normal_cos.push_back(full(r, feature_col::kNormalCos));
+    data.ground.is_ground.push_back(classes.info(labels[r]).is_ground ? 1 : 0);
+  }
 
   image_rows = capPerLabel(image_rows, labels, options.max_points_per_label, rng);
   scan_rows = capPerLabel(scan_rows, labels, options.max_points_per_label, rng);
@@ -290,7 +303,11 @@ std::vector<LabelledRows> extractTrainingRows(const Frame& frame, const SampleEx
     out.push_back(std::move(rows));
   }
   if (!scan_rows.empty()) out.push_back(gatherRows(SampleKind::kScanOnly, full, scan_rows, labels));
-  return out;
+  return data;
+}
+
+std::vector<LabelledRows> extractTrainingRows(const Frame& frame, const SampleExtractionOptions& options) {
+  return extractTrainingData(frame, options).rows;
 }
 
 // ---- TrainingSet -----------------------------------------------------------------------------
@@ -309,9 +326,6 @@ std::uint64_t TrainingSet::nextRandom() {
 void TrainingSet::add(const LabelledRows& rows, bool supplementary) {
   assert(rows.full.cols() == feature_col::kFullDims && static_cast<std::size_t>(rows.full.rows()) == rows.labels.size());
   const auto cap = static_cast<std::size_t>(options_.reservoir_per_class);
-  const bool has_geometry = rows.kind != SampleKind::kImageOnly;
-  GroundData& ground = ground_[supplementary ? 1 : 0];
-  const auto ground_cap = static_cast<std::size_t>(options_.ground_reservoir);
   for (Eigen::Index i = 0; i < rows.full.rows(); ++i) {
     const ClassId label = rows.labels[static_cast<std::size_t>(i)];
     if (label.isIgnored()) continue;
@@ -323,32 +337,39 @@ void TrainingSet::add(const LabelledRows& rows, bool supplementary) {
     std::size_t slot = r.count();
     if (slot >= cap) {
       slot = nextRandom() % r.seen;
-      if (slot >= cap) slot = cap;  // discarded
+      if (slot >= cap) continue;  // not kept
     }
-    if (slot < cap) {
-      if (slot == r.count()) r.values.resize(r.values.size() + feature_col::kFullDims);
-      std::copy(rows.full.row(i).data(), rows.full.row(i).data() + feature_col::kFullDims,
-                r.values.begin() + static_cast<std::ptrdiff_t>(slot * feature_col::kFullDims));
+    if (slot == r.count()) r.values.resize(r.values.size() + feature_col::kFullDims);
+    std::copy(rows.full.row(i).data(), rows.full.row(i).data() + feature_col::kFullDims,
+              r.values.begin() + static_cast<std::ptrdiff_t>(slot * feature_col::kFullDims));
+  }
+}
+
+void TrainingSet::addGround(const GroundSamples& samples, bool supplementary) {
+  GroundData& ground = ground_[supplementary ? 1 : 0];
+  const auto cap = static_cast<std::size_t>(options_.ground_reservoir);
+  for (std::size_t i = 0; i < samples.size(); ++i) {
+    ++ground.seen;
+    std::size_t g = ground.height_m.size();
+    if (g >= cap) {
+      g = nextRandom() % ground.seen;
+      if (g >= cap) continue;
     }
-    if (has_geometry) {
-      ++ground.seen;
-      std::size_t g = ground.height_m.size();
-      if (g >= ground_cap) g = nextRandom() % ground.seen;
-      if (g < ground_cap) {
-        const float h = rows.full(i, feature_col::kHeight), c = rows.full(i, feature_col::kNormalCos);
-        const std::uint8_t is_ground = classes_.info(label).is_ground ? 1 : 0;
-        if (g == ground.height_m.size()) {
-          ground.height_m.push_back(h);
-          ground.normal_cos.push_back(c);
-          ground.is_ground.push_back(is_ground);
-        } else {
-          ground.height_m[g] = h;
-          ground.normal_cos[g] = c;
-          ground.is_ground[g] = is_ground;
-        }
-      }
+    if (g == ground.height_m.size()) {
+      ground.height_m.push_back(samples.height_m[i]);
+      ground.normal_cos.push_back(samples.normal_cos[i]);
+      ground.is_ground.push_back(samples.is_ground[i]);
+    } else {
+      ground.height_m[g] = samples.height_m[i];
+      ground.normal_cos[g] = samples.normal_cos[i];
+      ground.is_ground[g] = samples.is_ground[i];
     }
   }
+}
+
+void TrainingSet::add(const FrameTrainingData& frame, bool supplementary) {
+  for (const auto& rows : frame.rows) add(rows, supplementary);
+  addGround(frame.ground, supplementary);
 }
 
 const TrainingSet::GroundData& TrainingSet::groundData() const {
@@ -621,6 +642,21 @@ void runJob(Job& job, const ExpertData& d, const TrainingOptions& o) {
   job.trained = true;
 }
 
+/// Fallback ground-split data: every reservoir row with geometry.
+GroundSamples groundFromReservoirs(const TrainingSet& data) {
+  GroundSamples g;
+  for (const auto& [key, r] : data.reservoirs()) {
+    if (key.kind == SampleKind::kImageOnly) continue;
+    const std::uint8_t is_ground = data.classes().info(key.label).is_ground ? 1 : 0;
+    for (std::size_t i = 0; i < r.count(); ++i) {
+      g.height_m.push_back(r.row(i)[feature_col::kHeight]);
+      g.normal_cos.push_back(r.row(i)[feature_col::kNormalCos]);
+      g.is_ground.push_back(is_ground);
+    }
+  }
+  return g;
+}
+
 std::vector<int> columnsWhere(const FeatureSpec& spec, bool appearance) {
   std::vector<int> out;
   for (int c : spec.columns())
@@ -648,7 +684,8 @@ Model trainModel(const TrainingSet& data, const TrainingOptions& options,
   contents.provenance.data_summary += data.summary();
 
   tell("ground split", 0, 0);
-  const auto& g = data.groundData();
+  GroundSamples g = data.groundData();
+  if (g.size() == 0) g = groundFromReservoirs(data);
   rep.ground = fitGroundSplit(g.height_m, g.normal_cos, g.is_ground, options.ground);
   contents.ground = rep.ground.split;
 

@@ -59,7 +59,10 @@ struct SampleExtractionOptions {
   PixelSampleOptions pixels;
   /// At most this many labelled points per label per frame enter the training set (random);
   /// geometry is still computed on the whole scan.
-  int max_points_per_label = 4000;
+  int max_points_per_label = 10000;
+  /// At most this many labelled points per frame, drawn uniformly (so with the scene's natural
+  /// class frequencies, as the paper's ~201,000 unbalanced data), train the ground split.
+  int max_ground_points = 20000;
   std::uint32_t seed = 1;
 
   /// Options matching a Labeller configured with `labeller` and a model of `features`.
@@ -74,10 +77,26 @@ struct LabelledRows {
   std::vector<ClassId> labels;  // N labels, never kIgnored
 };
 
+/// (height, normal_cos, is_ground) of labelled points, for the ground split.
+struct GroundSamples {
+  std::vector<float> height_m, normal_cos;
+  std::vector<std::uint8_t> is_ground;
+  std::size_t size() const { return height_m.size(); }
+};
+
+struct FrameTrainingData {
+  std::vector<LabelledRows> rows;
+  GroundSamples ground;
+};
+
 /// Feature rows of one frame: (a) for points that project into the image, (c) for the other
 /// labelled points (and for every point when there is no image), (b) for sampled pixels of an
-/// image without scan. A scan with pixel labels but no point labels takes each point's label
-/// from its pixel. Unlabelled frames give nothing.
+/// image without scan; plus a uniform sample of its labelled points for the ground split. A scan
+/// with pixel labels but no point labels takes each point's label from its pixel. Unlabelled
+/// frames give nothing. Throws Error(kInvalidArgument) naming the frame for labels that do not
+/// match the frame (count, size, unknown class id).
+FrameTrainingData extractTrainingData(const Frame& frame, const SampleExtractionOptions& options);
+/// The feature rows of extractTrainingData, without the ground samples.
 std::vector<LabelledRows> extractTrainingRows(const Frame& frame, const SampleExtractionOptions& options);
 
 /// Pixels of `pixel_labels` (CV_8UC1 ClassIds, 255 = ignored) chosen by `options`, with their
@@ -118,6 +137,9 @@ class TrainingSet {
 
   /// Adds rows (labels must be nodes of the class set; kIgnored rows are skipped).
   void add(const LabelledRows& rows, bool supplementary = false);
+  void addGround(const GroundSamples& ground, bool supplementary = false);
+  /// Both of the above.
+  void add(const FrameTrainingData& frame, bool supplementary = false);
 
   struct Key {
     SampleKind kind;
@@ -134,11 +156,10 @@ class TrainingSet {
   const std::map<Key, Reservoir>& reservoirs() const { return reservoirs_; }
   const ClassSet& classes() const { return classes_; }
 
-  /// Ground-split data (height, normal_cos, is_ground) from rows with geometry: the regular
-  /// rows, or the supplementary ones when there are no regular rows with geometry.
-  struct GroundData {
-    std::vector<float> height_m, normal_cos;
-    std::vector<std::uint8_t> is_ground;
+  /// Ground-split data: the regular samples, or the supplementary ones when there are no
+  /// regular samples. (When no ground samples were added at all, trainModel fits the split on
+  /// the reservoir rows that have geometry.)
+  struct GroundData : GroundSamples {
     std::size_t seen = 0;
   };
   const GroundData& groundData() const;
@@ -167,7 +188,7 @@ struct TrainingOptions {
   int calib_per_class = 2000;
   /// A label with fewer samples than this in an expert's data is not a target of that expert.
   int min_samples = 100;
-  /// quick: C ∈ {1, 8, 64}, gamma ∈ {¼, 1, 4}/dims, CV on ≤ 1,000 per class.
+  /// quick: C ∈ {2, 16, 128}, gamma ∈ {½, 2, 8}/dims, CV on ≤ 1,000 per class.
   /// paper: C ∈ 2^{-1,1,…,11}, gamma ∈ 2^{-5,-3,…,3}/dims, CV on all training data.
   GridPreset grid = GridPreset::kQuick;
   int folds = 5;

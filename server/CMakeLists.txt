@@ -18,21 +18,30 @@ target_link_libraries(semmap PRIVATE semmap::drivers nlohmann_json::nlohmann_jso
 # pipeline commands: train, eval, label
 target_sources(semmap PRIVATE
   cmd_train.cpp
+  cmd_eval.cpp
+  cmd_label.cpp
 )
 
 # map commands: ingest, query, export, map-info
 target_sources(semmap PRIVATE
+  cmd_ingest.cpp
+  cmd_query.cpp
+  cmd_export.cpp
+  cmd_map_info.cpp
 )
+target_link_libraries(semmap PRIVATE semmap::mapstore semmap::drivers)
 
 # server: serve (semmapd)
+add_library(semmap_daemon STATIC daemon.cpp)
+target_link_libraries(semmap_daemon
+  PUBLIC semmap_cli_core semmap::api semmap::mapstore semmap::pipeline
+  PRIVATE semmap::drivers PkgConfig::GEOGRAPHICLIB nlohmann_json::nlohmann_json Threads::Threads semmap_warnings)
 target_sources(semmap PRIVATE
   cmd_serve.cpp
-  daemon.cpp
 )
-target_link_libraries(semmap PRIVATE semmap::api semmap::drivers semmap::mapstore PkgConfig::GEOGRAPHICLIB)
-add_executable(semmapd semmapd.cpp daemon.cpp)
-target_link_libraries(semmapd PRIVATE semmap_cli_core semmap::api semmap::drivers semmap::mapstore semmap::pipeline
-                      PkgConfig::GEOGRAPHICLIB Threads::Threads semmap_warnings)
+target_link_libraries(semmap PRIVATE semmap_daemon)
+add_executable(semmapd semmapd.cpp)
+target_link_libraries(semmapd PRIVATE semmap_daemon semmap_warnings)
 
 # calibration: calibrate
 target_sources(semmap PRIVATE

@@ -70,7 +70,7 @@ void addSource(const std::string& argument, bool supplementary, const OpenOption
   for (std::size_t f : frames) {
     SampleExtractionOptions o = extraction;
     o.seed = extraction.seed * 1000003u + static_cast<std::uint32_t>(f);
-    for (const LabelledRows& rows : extractTrainingRows(source->frame(f), o)) set.add(rows, supplementary);
+    set.add(extractTrainingData(source->frame(f), o), supplementary);
     progress.tick();
   }
   progress.finish();

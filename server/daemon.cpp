@@ -356,7 +356,8 @@ class Ingest final : public api::FrameSink {
       metrics_.frameDropped("no_pose");
       return {false, "", "frame has no pose", false};
     }
-    const std::string id = (origin == "http" ? "h" : "s") + std::to_string(++next_id_);
+    std::string id(origin == "http" ? "h" : "s");  // h = pushed over HTTP, s = from --source
+    id += std::to_string(++next_id_);
     api::FrameStatus status;
     status.id = id;
     status.origin = origin;
@@ -759,11 +760,11 @@ int runDaemonCommand(const std::vector<std::string>& args, const std::string& pr
   cli::ArgParser parser(program,
                         "Serve a semantic map over HTTP and keep mapping: frames from --source (replayed at "
                         "their recorded rate) and frames POSTed by robots are labelled and fused live.");
-  parser.option("map", "DB", "map file (SQLite); created when missing")
-      .option("model", "M", "model file (.smm); without it the map is served read-only")
-      .option("source", "PATH", "dataset, semmap log or sim: URI to map live, e.g. 'sim:street?frames=200'")
-      .option("config", "FILE", "JSON configuration (docs/api.md, \"Configuration\")")
-      .option("listen", "HOST:PORT", "address to serve on", "127.0.0.1:8080")
+  parser.option("--map", "DB", "map file (SQLite); created when missing")
+      .option("--model", "M", "model file (.smm); without it the map is served read-only")
+      .option("--source", "PATH", "dataset, semmap log or sim: URI to map live, e.g. 'sim:street?frames=200'")
+      .option("--config", "FILE", "JSON configuration (docs/api.md, \"Configuration\")")
+      .option("--listen", "HOST:PORT", "address to serve on", "127.0.0.1:8080")
       .epilog(
           "Environment: SEMMAP_WRITE_TOKEN (bearer token for POST /v1/frames), SEMMAP_READ_TOKEN,\n"
           "SEMMAP_READS_OPEN=0|1, SEMMAP_LISTEN. Precedence: defaults < --config < environment < flags.\n"
@@ -774,12 +775,12 @@ int runDaemonCommand(const std::vector<std::string>& args, const std::string& pr
   if (!parser.parse(args)) return 0;
 
   DaemonConfig config;
-  if (auto file = parser.maybe("config")) applyConfigFile(*file, config);
+  if (auto file = parser.maybe("--config")) applyConfigFile(*file, config);
   applyEnvironment(config);
-  if (parser.has("listen")) applyListen(parser.get("listen"), config);
-  if (auto v = parser.maybe("map")) config.map_path = *v;
-  if (auto v = parser.maybe("model")) config.model_path = *v;
-  if (auto v = parser.maybe("source")) config.source = *v;
+  if (parser.has("--listen")) applyListen(parser.get("--listen"), config);
+  if (auto v = parser.maybe("--map")) config.map_path = *v;
+  if (auto v = parser.maybe("--model")) config.model_path = *v;
+  if (auto v = parser.maybe("--source")) config.source = *v;
   if (config.map_path.empty()) throw cli::UsageError("--map DB is required");
 
   // Signals go to one thread that sigwait()s: block them before any other thread exists.

@@ -20,7 +20,7 @@ endfunction()
 
 add_subdirectory(pipeline)
 # Enable each once it has sources:
-# add_subdirectory(drivers)
+add_subdirectory(drivers)
 add_subdirectory(mapstore)
 add_subdirectory(api)
 # add_subdirectory(server)

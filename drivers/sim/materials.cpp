@@ -314,9 +314,17 @@ SurfaceSample vehicleBody(const Primitive& prim, const Hit& hit, const Eigen::Ve
 SurfaceSample vehicleCabin(const Primitive& prim, const Hit& hit, const Eigen::Vector3d& p) {
   if (hit.face == 4) return {prim.tint, 0.5f, 0.3f};  // roof
   const Eigen::Vector3d local = prim.toLocal(p);
-  const bool pillar = hit.face >= 2 && std::abs(local.x()) < 0.06;  // B pillar
-  if (pillar) return {prim.tint * 0.6f, 0.3f, 0.1f};
-  return {Colour(0.06f, 0.07f, 0.09f), 0.06f, 0.55f};
+  const Eigen::Vector3d& h = prim.half;
+  // Painted frame around the glass: roof rail, a belt line, the pillars (A/C at the ends of the
+  // side windows, B in the middle) and the edges of the wind- and rear screens.
+  bool frame = local.z() > h.z() - 0.05 || local.z() < -h.z() + 0.06;
+  if (hit.face == 2 || hit.face == 3) {
+    frame = frame || std::abs(local.x()) > h.x() - 0.10 || std::abs(local.x()) < 0.05;
+  } else {
+    frame = frame || std::abs(local.y()) > h.y() - 0.09;
+  }
+  if (frame) return {prim.tint * 0.85f, 0.35f, 0.2f};
+  return {Colour(0.10f, 0.11f, 0.13f), 0.06f, 0.75f};
 }
 
 SurfaceSample tyre(const Primitive& prim, const Eigen::Vector3d& p) {

@@ -65,7 +65,7 @@ void forEachCell(const Scene::Grid& g, const Primitive& p, Visit visit) {
 }
 
 Scene::Grid buildGrid(const std::vector<Primitive>& prims, const std::vector<std::uint32_t>& members,
-                      const SceneIndexParams& params) {
+                      double cell_m, std::size_t max_cells) {
   Scene::Grid g;
   g.members = members.size();
   if (members.empty()) return g;
@@ -75,7 +75,7 @@ Scene::Grid buildGrid(const std::vector<Primitive>& prims, const std::vector<std
     hi = hi.cwiseMax(prims[i].boundsMax());
   }
   const double width = std::max(hi.x() - lo.x(), 1e-3), depth = std::max(hi.y() - lo.y(), 1e-3);
-  g.cell_m = std::max(params.cell_m, std::sqrt(width * depth / static_cast<double>(params.max_cells)));
+  g.cell_m = std::max(cell_m, std::sqrt(width * depth / static_cast<double>(max_cells)));
   g.x0 = lo.x();
   g.y0 = lo.y();
   g.nx = std::max(1, static_cast<int>(std::ceil(width / g.cell_m)));
@@ -117,8 +117,8 @@ Scene::Scene(std::vector<Primitive> primitives, const SceneIndexParams& params) 
       objects.push_back(i);
     }
   }
-  ground_ = buildGrid(primitives_, ground, params);
-  objects_ = buildGrid(primitives_, objects, params);
+  ground_ = buildGrid(primitives_, ground, params.ground_cell_m, params.max_cells);
+  objects_ = buildGrid(primitives_, objects, params.cell_m, params.max_cells);
   field_index_ = static_cast<std::uint32_t>(primitives_.size());
   primitives_.push_back(makeField(params.field_z_m, 1.0e6));
 }

@@ -20,7 +20,10 @@
 namespace semmap::sim {
 
 struct SceneIndexParams {
-  double cell_m = 4.0;                 // grid cell edge; ~ a ground strip, a car, a bush
+  double cell_m = 3.0;                 // object grid cell edge; ~ a car, a bush
+  /// Ground-layer cell edge: ground strips are long but narrow bands side by side, so small
+  /// cells keep the strips per cell (and quad tests per ground ray) few.
+  double ground_cell_m = 1.5;
   std::size_t max_cells = 4'000'000;   // cells grow when the scene is larger than this allows
   double field_z_m = -0.02;            // background plane height, just under the road (z = 0)
   /// Primitives no taller than this and entirely below ground_layer_top_m form the ground layer.

@@ -319,9 +319,13 @@ class StreetBuilder {
       default: storeys = rng_.uniformInt(2, 4); break;
     }
     const double height = storeys * storey + rng_.uniform(0.6, 1.2);
-    Primitive box = placedBox(side, s0, s1, front_m, rng_.uniform(8.0, 14.0), road_.kerb_height_m, height, m);
+    // Terraced neighbours overlap a little: straight boxes on a bend would otherwise leave
+    // wedge-shaped slits between them that light and rays leak through.
+    const double overlap = 0.25;
+    Primitive box = placedBox(side, s0 - overlap, s1 + overlap, front_m, rng_.uniform(8.0, 14.0), road_.kerb_height_m,
+                              height, m);
     box.u_offset = box.half.x();
-    const double length = s1 - s0;
+    const double length = 2.0 * box.half.x();
     const double window_h = std::min(storey - 1.0, rng_.uniform(1.3, 1.8));
     box.material_params = {static_cast<float>(storey),
                            static_cast<float>(std::max(1.0, std::round(length / rng_.uniform(2.6, 3.6)))),
@@ -407,7 +411,10 @@ class StreetBuilder {
     const double parking = side > 0 ? road_.parking_left_m : road_.parking_right_m;
     const double sc = s0 + 0.5 * length;
     const CentrelinePoint c = line_.at(sc);
-    const Eigen::Vector2d xy = c.offset(side * (road_.lane_width_m + 0.5 * parking + rng_.uniform(-0.1, 0.1)));
+    // In the parking strip, never reaching into the driving lane nor touching the kerb.
+    const double slack = std::max(0.0, 0.5 * (parking + road_.gutter_m) - 0.5 * width - 0.05);
+    const double d = road_.lane_width_m + 0.5 * (parking + road_.gutter_m) + rng_.uniform(-slack, slack);
+    const Eigen::Vector2d xy = c.offset(side * d);
     // Parked facing the traffic of its side (left side: along +s).
     const double yaw = c.heading_rad + (side > 0 ? 0.0 : M_PI) + rng_.uniform(-0.03, 0.03);
     Primitive body = makeBox(Eigen::Vector3d(xy.x(), xy.y(), clearance + 0.5 * body_h),

@@ -1,5 +1,6 @@
 #include "pipeline/calib/corner_refine.hpp"
 
+#include <Eigen/Cholesky>
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cassert>
@@ -122,6 +123,12 @@ CornerRefineResult refineCorners(const TargetCorners& initial, const TargetSpec&
   };
   result.summary = solveLevenbergMarquardt(residuals, x, options.lm);
   result.corners = cornersFromVector(x);
+  const Eigen::MatrixXd J = numericJacobian(residuals, x, options.lm.jacobian_step);
+  const Eigen::MatrixXd H = J.transpose() * J;
+  const double dof = std::max<double>(static_cast<double>(J.rows() - J.cols()), 1.0);
+  const double chi2_red = std::max(1.0, 2.0 * result.summary.final_cost / dof);
+  const Eigen::MatrixXd cov = H.ldlt().solve(Eigen::MatrixXd::Identity(H.rows(), H.cols())) * chi2_red;
+  for (int i = 0; i < kNumCorners; ++i) result.covariance[i] = cov.block<3, 3>(3 * i, 3 * i);
   result.after = geometryDeviation(result.corners, spec);
   return result;
 }

@@ -8,6 +8,8 @@
 // built slightly off its nominal sizes is not forced onto them: σ is the manufacturing
 // tolerance. The sensor-specific measurement residuals are supplied by the caller, already
 // divided by their own σ.
+#include <Eigen/Core>
+#include <array>
 #include <functional>
 #include <string>
 #include <vector>
@@ -44,6 +46,10 @@ struct GeometryDeviation {
 
 struct CornerRefineResult {
   TargetCorners corners{};
+  /// 3×3 covariance of each refined corner [m²]: the inverse Gauss–Newton Hessian of the
+  /// whitened problem at the solution, scaled up by the reduced χ² when the residuals are larger
+  /// than their σ claimed.
+  std::array<Eigen::Matrix3d, kNumCorners> covariance{};
   LmSummary summary;
   GeometryDeviation before, after;
 };

@@ -51,6 +51,7 @@ LaserPlane fitPlanePca(const PointMatrix& points, const std::vector<std::uint32_
   plane.centroid = mean;
   plane.fit_points = static_cast<int>(rows.size());
   plane.rms_m = rows.empty() ? 0.0 : std::sqrt(std::max(eig.eigenvalues()[0], 0.0) / rows.size());
+  plane.spread_m = rows.empty() ? 0.0 : std::sqrt(std::max(eig.eigenvalues()[1], 0.0) / rows.size());
   return plane;
 }
 
@@ -235,53 +236,6 @@ std::vector<Segment> extractPlanes(const PointMatrix& points, std::vector<std::u
   return segments;
 }
 
-// ---------------------------------------------------------------------------------------------
-// Target identification
-
-struct TargetPair {
-  int background = -1, foreground = -1;
-  double score = INFINITY;
-};
-
-double sizeMismatch(const Eigen::Vector2d& extent, const Eigen::Vector2d& size) {
-  const Eigen::Vector2d expected(std::max(size.x(), size.y()), std::min(size.x(), size.y()));
-  return std::max(std::abs(extent.x() - expected.x()) / expected.x(), std::abs(extent.y() - expected.y()) / expected.y());
-}
-
-std::optional<TargetPair> identifyTarget(const std::vector<Segment>& segs, const TargetSpec& spec,
-                                         const LaserTargetOptions& o, std::string* why) {
-  TargetPair best;
-  std::string closest = "no two parallel planes";
-  double closest_score = INFINITY;
-  const double cos_tol = std::cos(o.parallel_tolerance_deg * kDegToRad);
-  for (std::size_t b = 0; b < segs.size(); ++b)
-    for (std::size_t f = 0; f < segs.size(); ++f) {
-      if (b == f) continue;
-      const LaserPlane& pb = segs[b].plane;
-      const LaserPlane& pf = segs[f].plane;
-      if (std::abs(pb.normal.dot(pf.normal)) < cos_tol) continue;
-      const double gap = pb.signedDistance(pf.centroid);  // > 0: foreground on the sensor's side
-      const double fg_size = sizeMismatch(segs[f].extent, rectangleSize(spec, 1));
-      const double bg_size = sizeMismatch(segs[b].extent, rectangleSize(spec, 0));
-      const double gap_error = std::abs(gap - spec.standoff_m);
-      const double score = fg_size + bg_size + gap_error / spec.standoff_m;
-      if (score < closest_score) {
-        closest_score = score;
-        closest = "closest candidate: planes " + std::to_string(gap) + " m apart (stand-off " +
-                  std::to_string(spec.standoff_m) + " m), extents " + std::to_string(segs[b].extent.x()) + "×" +
-                  std::to_string(segs[b].extent.y()) + " m and " + std::to_string(segs[f].extent.x()) + "×" +
-                  std::to_string(segs[f].extent.y()) + " m";
-      }
-      if (gap_error > o.standoff_tolerance_m || fg_size > o.size_tolerance || bg_size > o.size_tolerance) continue;
-      if (score < best.score) best = {static_cast<int>(b), static_cast<int>(f), score};
-    }
-  if (best.background < 0) {
-    if (why) *why = closest;
-    return std::nullopt;
-  }
-  return best;
-}
-
 /// Foreground: only the points in a circle around the centroid (Sec. 5.1), so the margins'
 /// mixed returns and edge effects do not tilt the plane.
 LaserPlane refitForeground(const PointMatrix& points, const Segment& seg, const TargetSpec& spec,
@@ -346,25 +300,58 @@ std::optional<LaserEdgePoint> bracketSample(const LaserPlane& plane, const Eigen
   return e;
 }
 
-/// Transitions along each ring: the last on-plane return and its neighbour in azimuth.
+/// Mixed returns (problem (B)): a beam whose footprint straddles the edge returns a range between
+/// the plane and the surface behind it. The last clean on-plane return is then about a footprint
+/// radius inside the edge; the first return that is clean on the far side — not followed by a
+/// still farther one — is as far outside, so bracketing between those two keeps the midpoint
+/// unbiased. `range_of(k)` gives the k-th return beyond the plane (k = 0 the first neighbour),
+/// or a negative value when there is none. Returns −1 when more than `max_mixed` returns in a
+/// row are mixed: the scan line then runs along the edge, and no bracket can be trusted.
+template <class RangeOf>
+int firstCleanOffReturn(const RangeOf& range_of, double margin_m, int max_mixed) {
+  for (int k = 0; k <= max_mixed; ++k) {
+    const double here = range_of(k), next = range_of(k + 1);
+    if (here < 0 || next < 0 || next < here + margin_m) return k;  // k lies on a continuous surface
+  }
+  return -1;
+}
+
+constexpr int kMaxMixedReturns = 3;
+
+/// Transitions along each ring: the last on-plane return and the first clean return beyond it.
 void ringTransitions(const EdgeContext& ctx, const LaserPlane& plane, int rect, std::vector<LaserEdgePoint>& out,
                      std::vector<int>& group, int& next_group) {
+  const double margin = 3.0 * ctx.o.plane_sigma_m;
   for (const ScanRing& ring : ctx.rings.rings) {
     const auto& idx = ring.indices;
+    const auto n = static_cast<std::ptrdiff_t>(idx.size());
     const double step = ring.azimuth_step_rad;
     if (!(step > 0)) continue;
-    for (std::size_t k = 0; k < idx.size(); ++k) {
+    for (std::ptrdiff_t k = 0; k < n; ++k) {
       if (ctx.label[idx[k]] != rect) continue;
+      const double az_in = azimuthOf(ctx.points, idx[k]);
+      const double el_in = elevationOf(ctx.points, idx[k]);
       for (int side : {-1, +1}) {
-        const std::ptrdiff_t j = static_cast<std::ptrdiff_t>(k) + side;
-        const bool has_neighbour = j >= 0 && j < static_cast<std::ptrdiff_t>(idx.size());
-        if (has_neighbour && ctx.label[idx[j]] == rect) continue;  // inside the plane (gaps are dropouts)
-        const double az_in = azimuthOf(ctx.points, idx[k]);
-        const double el_in = elevationOf(ctx.points, idx[k]);
+        const std::ptrdiff_t j = k + side;
+        if (j >= 0 && j < n && ctx.label[idx[j]] == rect) continue;  // inside the plane (gaps are dropouts)
+        // The m-th return beyond the plane, if it continues the ring without a gap of missing returns.
+        auto row_of = [&](int m) -> std::ptrdiff_t {
+          const std::ptrdiff_t r = k + side * (m + 1);
+          if (r < 0 || r >= n) return -1;
+          const double prev_az = azimuthOf(ctx.points, idx[r - side]);
+          return std::abs(azimuthOf(ctx.points, idx[r]) - prev_az) <= ctx.o.gap_factor * step ? r : -1;
+        };
         Eigen::Vector3d dir_out;
-        if (has_neighbour && std::abs(azimuthOf(ctx.points, idx[j]) - az_in) <= ctx.o.gap_factor * step) {
-          if (occludes(ctx, plane, idx[j])) continue;
-          dir_out = pointAt(ctx.points, idx[j]).normalized();
+        if (row_of(0) >= 0) {
+          if (occludes(ctx, plane, idx[row_of(0)])) continue;
+          auto range_of = [&](int m) {
+            for (int q = 0; q <= m; ++q)
+              if (row_of(q) < 0) return -1.0;
+            return pointAt(ctx.points, idx[row_of(m)]).norm();
+          };
+          const int m = firstCleanOffReturn(range_of, margin, kMaxMixedReturns);
+          if (m < 0) continue;
+          dir_out = pointAt(ctx.points, idx[row_of(m)]).normalized();
         } else {
           dir_out = direction(az_in + side * step, el_in);  // missing returns next to the plane
         }
@@ -378,28 +365,56 @@ void ringTransitions(const EdgeContext& ctx, const LaserPlane& plane, int rect, 
   }
 }
 
+/// Returns of laser `laser` within ±window of azimuth `az`: whether any is on the plane, any
+/// occludes it, and the smallest range of the others (−1 when there are none).
+struct LaserColumn {
+  bool any = false, on_plane = false, occluded = false;
+  double range = -1.0;
+};
+
+LaserColumn laserColumn(const EdgeContext& ctx, const LaserPlane& plane, int rect, int laser, double az) {
+  LaserColumn c;
+  if (laser < 0 || laser >= ctx.rings.numLasers()) return c;
+  const auto& list = ctx.by_laser[laser];
+  const double window = 0.6 * ctx.laser_step[laser];
+  for (auto it = std::lower_bound(list.begin(), list.end(), std::make_pair(az - window, std::uint32_t(0)));
+       it != list.end() && it->first <= az + window; ++it) {
+    c.any = true;
+    if (ctx.label[it->second] == rect) {
+      c.on_plane = true;
+    } else if (occludes(ctx, plane, it->second)) {
+      c.occluded = true;
+    } else {
+      const double r = pointAt(ctx.points, it->second).norm();
+      if (c.range < 0 || r < c.range) c.range = r;
+    }
+  }
+  return c;
+}
+
 /// Transitions between vertically adjacent lasers at the same azimuth.
 void laserTransitions(const EdgeContext& ctx, const LaserPlane& plane, int rect, std::vector<LaserEdgePoint>& out,
                       std::vector<int>& group, int& next_group) {
   const int n_lasers = ctx.rings.numLasers();
+  const double margin = 3.0 * ctx.o.plane_sigma_m;
   std::map<std::pair<int, int>, int> group_of;
   for (const ScanRing& ring : ctx.rings.rings) {
     for (std::uint32_t row : ring.indices) {
       if (ctx.label[row] != rect) continue;
       const double az = azimuthOf(ctx.points, row);
       for (int dl : {-1, +1}) {
-        const int other = ring.laser + dl;
+        const int first = ring.laser + dl;
+        if (first < 0 || first >= n_lasers) continue;
+        const LaserColumn c = laserColumn(ctx, plane, rect, first, az);
+        if (c.on_plane || (c.any && c.occluded)) continue;
+        auto range_of = [&](int m) {
+          const LaserColumn cm = laserColumn(ctx, plane, rect, ring.laser + dl * (m + 1), az);
+          return cm.on_plane || cm.occluded ? -1.0 : cm.range;
+        };
+        const int m = c.any ? firstCleanOffReturn(range_of, margin, kMaxMixedReturns) : 0;
+        if (m < 0) continue;
+        const int other = ring.laser + dl * (m + 1);
         if (other < 0 || other >= n_lasers) continue;
-        const auto& list = ctx.by_laser[other];
-        const double window = 0.6 * ctx.laser_step[other];
-        auto it = std::lower_bound(list.begin(), list.end(), std::make_pair(az - window, std::uint32_t(0)));
-        bool on_plane = false, occluded = false, any = false;
-        for (; it != list.end() && it->first <= az + window; ++it) {
-          any = true;
-          if (ctx.label[it->second] == rect) on_plane = true;
-          else if (occludes(ctx, plane, it->second)) occluded = true;
-        }
-        if (on_plane || (any && occluded)) continue;
         const Eigen::Vector3d dir_in = pointAt(ctx.points, row).normalized();
         const Eigen::Vector3d dir_out = direction(az, ctx.rings.laser_elevation_rad[other]);
         if (auto e = bracketSample(plane, dir_in, dir_out, rect, true)) {
@@ -456,6 +471,11 @@ struct Rect2d {
   }
   double halfExtent(int s) const { return (s % 2 == 0) ? 0.5 * size.y() : 0.5 * size.x(); }
   double signedDistance(const Eigen::Vector2d& q, int s) const { return outward(s).dot(q - centre) - halfExtent(s); }
+  bool contains(const Eigen::Vector2d& q) const {
+    for (int s = 0; s < 4; ++s)
+      if (signedDistance(q, s) > 0.0) return false;
+    return true;
+  }
   int nearestSide(const Eigen::Vector2d& q) const {
     const Eigen::Vector2d local = rotation().transpose() * (q - centre);
     const Eigen::Vector2d h = 0.5 * size;
@@ -476,51 +496,83 @@ double huberResidual(double r, double k) {
 }
 
 /// σ across side s for an edge sample: the bracket's component across the edge as a uniform
-/// interval (÷√12), at least the floor, inflated by √(group size) for correlated samples.
-double acrossSigma(const LaserEdgePoint& e, const Eigen::Vector3d& across, double floor_m, int group_size) {
-  const double width = std::abs(e.bracket.dot(across));
-  return std::max(width / std::sqrt(12.0), floor_m) * std::sqrt(static_cast<double>(std::max(group_size, 1)));
+/// interval (÷√12), the beam footprint's radius as another (÷√3), at least the floor, and
+/// inflated by √(group size) for samples that share one bracket.
+double acrossSigma(const Eigen::Vector3d& point, double bracket_across_m, const LaserTargetOptions& o, int group_size) {
+  const double footprint_radius = 0.5e-3 * o.beam_divergence_mrad * point.norm();
+  const double var = bracket_across_m * bracket_across_m / 12.0 + footprint_radius * footprint_radius / 3.0;
+  return std::max(std::sqrt(var), o.edge_sigma_floor_m) * std::sqrt(static_cast<double>(std::max(group_size, 1)));
 }
 
 struct RectFitInput {
+  std::vector<Eigen::Vector3d> points;  // the samples in 3D (for their range)
   std::vector<Eigen::Vector2d> q;
   std::vector<Eigen::Vector2d> bracket;  // in-plane bracket vectors
   std::vector<int> group_size;
 };
 
-std::optional<Rect2d> initialRectangle(const RectFitInput& in, const Eigen::Vector2d& size, const LaserTargetOptions& o,
-                                       std::string* why) {
-  std::vector<cv::Point2f> pts;
-  for (const auto& q : in.q) pts.emplace_back(static_cast<float>(q.x()), static_cast<float>(q.y()));
-  const cv::RotatedRect box = cv::minAreaRect(pts);
-  // The box's first axis is at box.angle; pick whichever of its two axes is nearer horizontal
-  // as the width axis, so theta is within ±45°.
-  double a = box.angle * kDegToRad;
-  Eigen::Vector2d ext(box.size.width, box.size.height);
-  while (a > M_PI / 4) {
-    a -= M_PI / 2;
-    ext = Eigen::Vector2d(ext.y(), ext.x());
-  }
-  while (a <= -M_PI / 4) {
-    a += M_PI / 2;
-    ext = Eigen::Vector2d(ext.y(), ext.x());
-  }
-  const double err_w = std::abs(ext.x() - size.x()) / size.x();
-  const double err_h = std::abs(ext.y() - size.y()) / size.y();
-  if (err_w > o.size_tolerance || err_h > o.size_tolerance) {
-    const double swapped = std::max(std::abs(ext.y() - size.x()) / size.x(), std::abs(ext.x() - size.y()) / size.y());
-    if (why)
-      *why = swapped < std::max(err_w, err_h)
-                 ? "target rolled by about 90° (its width runs vertically); hold it within ±45° of upright"
-                 : "edge outline " + std::to_string(ext.x()) + "×" + std::to_string(ext.y()) +
-                       " m does not match the rectangle's " + std::to_string(size.x()) + "×" + std::to_string(size.y()) + " m";
-    return std::nullopt;
-  }
-  Rect2d r;
-  r.centre = Eigen::Vector2d(box.center.x, box.center.y);
-  r.theta = a;
-  r.size = size;
-  return r;
+/// Best placement of a known-size rectangle over the plane's points: the rotation (within ±45°
+/// of the plane's "up") and position that hold the most points, found on a 1 cm grid with a
+/// summed-area table. Robust to what touches the board (a post, a coplanar strip of another
+/// surface), unlike a bounding box.
+struct Coverage {
+  Rect2d rect;
+  double inside_fraction = 0.0;   // of the points
+  Eigen::Vector2d filled = Eigen::Vector2d::Zero();  // extent of the points inside, along the rect's axes [m]
+};
+
+Coverage placeRectangle(const std::vector<Eigen::Vector2d>& q, const Eigen::Vector2d& size) {
+  constexpr double kBin = 0.01;
+  Coverage best;
+  if (q.empty()) return best;
+  auto evaluate = [&](double theta) {
+    const Eigen::Matrix2d Rt = Eigen::Rotation2Dd(-theta).toRotationMatrix();
+    Eigen::Vector2d lo(INFINITY, INFINITY), hi(-INFINITY, -INFINITY);
+    std::vector<Eigen::Vector2d> r(q.size());
+    for (std::size_t i = 0; i < q.size(); ++i) {
+      r[i] = Rt * q[i];
+      lo = lo.cwiseMin(r[i]);
+      hi = hi.cwiseMax(r[i]);
+    }
+    lo -= size;  // room for windows hanging over the points' bounds
+    hi += size;
+    const int nx = static_cast<int>((hi.x() - lo.x()) / kBin) + 2, ny = static_cast<int>((hi.y() - lo.y()) / kBin) + 2;
+    if (static_cast<long long>(nx) * ny > 4'000'000) return;  // far larger than a target: not one
+    std::vector<int> sat(static_cast<std::size_t>(nx + 1) * (ny + 1), 0);
+    auto at = [&](int x, int y) -> int& { return sat[static_cast<std::size_t>(y) * (nx + 1) + x]; };
+    for (const auto& p : r) ++at(static_cast<int>((p.x() - lo.x()) / kBin) + 1, static_cast<int>((p.y() - lo.y()) / kBin) + 1);
+    for (int y = 1; y <= ny; ++y)
+      for (int x = 1; x <= nx; ++x) at(x, y) += at(x - 1, y) + at(x, y - 1) - at(x - 1, y - 1);
+    const int wx = static_cast<int>(std::lround(size.x() / kBin)), wy = static_cast<int>(std::lround(size.y() / kBin));
+    int max_count = -1;
+    for (int y = 0; y + wy <= ny; ++y)
+      for (int x = 0; x + wx <= nx; ++x) max_count = std::max(max_count, at(x + wx, y + wy) - at(x, y + wy) - at(x + wx, y) + at(x, y));
+    if (max_count <= 0 || max_count < best.inside_fraction * q.size()) return;
+    // The placements holding (nearly) all of the maximum form a small plateau: take its middle.
+    Eigen::Vector2d sum = Eigen::Vector2d::Zero();
+    int n = 0;
+    const int threshold = max_count - std::max(1, max_count / 400);
+    for (int y = 0; y + wy <= ny; ++y)
+      for (int x = 0; x + wx <= nx; ++x)
+        if (at(x + wx, y + wy) - at(x, y + wy) - at(x + wx, y) + at(x, y) >= threshold) sum += Eigen::Vector2d(x, y), ++n;
+    const Eigen::Vector2d corner = lo + kBin * (sum / n);
+    Coverage c;
+    c.rect.centre = Eigen::Rotation2Dd(theta).toRotationMatrix() * (corner + 0.5 * size);
+    c.rect.theta = theta;
+    c.rect.size = size;
+    c.inside_fraction = static_cast<double>(max_count) / q.size();
+    Eigen::Vector2d in_lo(INFINITY, INFINITY), in_hi(-INFINITY, -INFINITY);
+    const Eigen::Vector2d centre_r = Rt * c.rect.centre;
+    for (const auto& p : r)
+      if (std::abs(p.x() - centre_r.x()) <= 0.5 * size.x() && std::abs(p.y() - centre_r.y()) <= 0.5 * size.y())
+        in_lo = in_lo.cwiseMin(p), in_hi = in_hi.cwiseMax(p);
+    c.filled = (in_hi - in_lo).cwiseMax(0.0);
+    if (c.inside_fraction > best.inside_fraction) best = c;
+  };
+  for (int deg = -45; deg < 45; ++deg) evaluate(deg * kDegToRad);
+  const double coarse = best.rect.theta;
+  for (double d = -1.0; d <= 1.0; d += 0.1) evaluate(coarse + d * kDegToRad);
+  return best;
 }
 
 Rect2d fitKnownRectangle(const RectFitInput& in, Rect2d rect, const LaserTargetOptions& o) {
@@ -529,8 +581,7 @@ Rect2d fitKnownRectangle(const RectFitInput& in, Rect2d rect, const LaserTargetO
   for (int round = 0; round < o.rectangle_fit_rounds; ++round) {
     for (std::size_t i = 0; i < in.q.size(); ++i) {
       side[i] = rect.nearestSide(in.q[i]);
-      const double width = std::abs(in.bracket[i].dot(rect.outward(side[i])));
-      sigma[i] = std::max(width / std::sqrt(12.0), o.edge_sigma_floor_m) * std::sqrt(double(std::max(in.group_size[i], 1)));
+      sigma[i] = acrossSigma(in.points[i], std::abs(in.bracket[i].dot(rect.outward(side[i]))), o, in.group_size[i]);
     }
     auto residuals = [&](const Eigen::VectorXd& x, Eigen::VectorXd& r) {
       Rect2d t = rect;
@@ -547,6 +598,98 @@ Rect2d fitKnownRectangle(const RectFitInput& in, Rect2d rect, const LaserTargetO
     rect.theta = x[2];
   }
   return rect;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Target identification
+
+struct TargetPair {
+  int background = -1, foreground = -1;
+  double score = INFINITY;
+  Coverage coverage[2];  // of the background and foreground segments
+};
+
+std::vector<Eigen::Vector2d> inPlane(const PointMatrix& points, const std::vector<std::uint32_t>& rows, const PlaneBasis& b) {
+  std::vector<Eigen::Vector2d> q;
+  q.reserve(rows.size());
+  for (auto r : rows) q.push_back(b.to2d(pointAt(points, r)));
+  return q;
+}
+
+/// How badly a segment fails to be a rectangle of `size`: inf when it cannot be one, else the
+/// relative shortfall of its filled extent plus the fraction of its points left outside.
+double rectangleMismatch(const PointMatrix& points, const Segment& seg, const Eigen::Vector2d& size,
+                         const LaserTargetOptions& o, Coverage* coverage) {
+  const Eigen::Vector2d longest(std::max(size.x(), size.y()), std::min(size.x(), size.y()));
+  // Quick rejections first: far too small, or far too large to be the board plus its support.
+  if (seg.extent.x() < (1.0 - o.size_tolerance) * longest.x() || seg.extent.y() < (1.0 - o.size_tolerance) * longest.y() ||
+      seg.extent.x() > 3.0 * longest.x())
+    return INFINITY;
+  const auto basis = PlaneBasis::of(seg.plane);
+  if (!basis) return INFINITY;
+  *coverage = placeRectangle(inPlane(points, seg.members, *basis), size);
+  const Eigen::Vector2d shortfall = (size - coverage->filled).cwiseQuotient(size);
+  if (coverage->inside_fraction < 1.0 - o.size_tolerance || shortfall.maxCoeff() > o.size_tolerance) return INFINITY;
+  return shortfall.cwiseMax(0.0).maxCoeff() + (1.0 - coverage->inside_fraction);
+}
+
+std::optional<TargetPair> identifyTarget(const PointMatrix& points, const std::vector<Segment>& segs, const TargetSpec& spec,
+                                         const LaserTargetOptions& o, std::string* why) {
+  TargetPair best;
+  const double cos_tol = std::cos(o.parallel_tolerance_deg * kDegToRad);
+  std::vector<double> bg_fit(segs.size()), fg_fit(segs.size());
+  std::vector<Coverage> bg_cov(segs.size()), fg_cov(segs.size());
+  int bg_candidates = 0, fg_candidates = 0;
+  for (std::size_t i = 0; i < segs.size(); ++i) {
+    bg_fit[i] = rectangleMismatch(points, segs[i], rectangleSize(spec, 0), o, &bg_cov[i]);
+    fg_fit[i] = rectangleMismatch(points, segs[i], rectangleSize(spec, 1), o, &fg_cov[i]);
+    bg_candidates += std::isfinite(bg_fit[i]);
+    fg_candidates += std::isfinite(fg_fit[i]);
+  }
+  std::string closest;
+  for (std::size_t b = 0; b < segs.size(); ++b)
+    for (std::size_t f = 0; f < segs.size(); ++f) {
+      if (b == f || !std::isfinite(bg_fit[b]) || !std::isfinite(fg_fit[f])) continue;
+      const LaserPlane& pb = segs[b].plane;
+      const LaserPlane& pf = segs[f].plane;
+      const double gap = pb.signedDistance(pf.centroid);  // > 0: foreground on the sensor's side
+      const bool parallel = std::abs(pb.normal.dot(pf.normal)) >= cos_tol;
+      if (!parallel || std::abs(gap - spec.standoff_m) > o.standoff_tolerance_m) {
+        closest = "background- and foreground-sized planes found, but " +
+                  (parallel ? std::to_string(gap) + " m apart instead of the stand-off " + std::to_string(spec.standoff_m) + " m"
+                            : std::string("not parallel"));
+        continue;
+      }
+      const double score = bg_fit[b] + fg_fit[f] + std::abs(gap - spec.standoff_m) / spec.standoff_m;
+      if (score < best.score) best = {static_cast<int>(b), static_cast<int>(f), score, {bg_cov[b], fg_cov[f]}};
+    }
+  if (best.background < 0) {
+    if (why)
+      *why = !closest.empty() ? closest
+                              : std::to_string(bg_candidates) + " planes of the background's size and " +
+                                    std::to_string(fg_candidates) + " of the foreground's";
+    return std::nullopt;
+  }
+  return best;
+}
+
+/// A rectangle placed in one plane basis, expressed in another (of a nearly identical plane).
+Rect2d movedTo(Rect2d r, const PlaneBasis& from, const PlaneBasis& to) {
+  const Eigen::Vector3d axis = from.ex * std::cos(r.theta) + from.ey * std::sin(r.theta);
+  r.centre = to.to2d(from.to3d(r.centre));
+  r.theta = std::atan2(to.ey.dot(axis), to.ex.dot(axis));
+  return r;
+}
+
+LaserPlane refitInside(const PointMatrix& points, const Segment& seg, const Rect2d& outline) {
+  const auto basis = PlaneBasis::of(seg.plane);
+  if (!basis) return seg.plane;
+  std::vector<std::uint32_t> inside;
+  for (auto r : seg.members) {
+    const Eigen::Vector2d q = basis->to2d(pointAt(points, r));
+    if (outline.contains(q)) inside.push_back(r);
+  }
+  return inside.size() < 10 ? seg.plane : fitPlanePca(points, inside);
 }
 
 }  // namespace
@@ -572,6 +715,10 @@ bool LaserTargetOptions::isValid(std::string* why) const {
   if (!(plane_tolerance_m > 0.0) || !(edge_sigma_floor_m > 0.0)) return fail("plane_tolerance_m and edge_sigma_floor_m must be > 0");
   if (!(huber_k > 0.0)) return fail("huber_k must be > 0");
   if (rectangle_fit_rounds < 1) return fail("rectangle_fit_rounds must be >= 1");
+  if (!(edge_gate_m > 0.0)) return fail("edge_gate_m must be > 0");
+  if (!(membership_margin_m >= 0.0)) return fail("membership_margin_m must be >= 0");
+  if (!(min_crossing_angle_deg >= 0.0 && min_crossing_angle_deg < 90.0)) return fail("min_crossing_angle_deg must be in [0, 90)");
+  if (!(beam_divergence_mrad >= 0.0)) return fail("beam_divergence_mrad must be >= 0");
   if (!refine.geometry.isValid(why)) return false;
   return rings.isValid(why);
 }
@@ -601,20 +748,35 @@ LaserTargetResult detectLaserTarget(const PointMatrix& points, const TargetSpec&
   const std::vector<Segment> segments = extractPlanes(points, pool, o);
   result.planes_extracted = static_cast<int>(segments.size());
   std::string why;
-  const auto pair = identifyTarget(segments, spec, o, &why);
+  const auto pair = identifyTarget(points, segments, spec, o, &why);
   if (!pair)
     return fail("laser: target not found among " + std::to_string(segments.size()) + " planes (" + why + ")");
   const Segment& bg_seg = segments[pair->background];
   const Segment& fg_seg = segments[pair->foreground];
 
-  // 4. Final plane fits.
-  result.planes[0] = bg_seg.plane;
+  // 4. Final plane fits: the background from its points inside its placed outline (not the
+  // support or a strip of another surface it touches), the foreground from its central circle.
+  result.planes[0] = refitInside(points, bg_seg, pair->coverage[0].rect);
   result.planes[1] = refitForeground(points, fg_seg, spec, o);
 
-  // 5. Edge samples of both planes.
+  // 5. Edge samples of both planes. A plane's returns are its segment's members within a small
+  // margin of the placed outline; members beyond are what touches the board (its post).
+  std::array<PlaneBasis, 2> bases;
+  std::array<Rect2d, 2> placed;
+  for (int rect = 0; rect < 2; ++rect) {
+    const auto basis = PlaneBasis::of(result.planes[rect]);
+    if (!basis) return fail("laser: the target's plane is nearly horizontal; hold the target upright");
+    bases[rect] = *basis;
+    placed[rect] = movedTo(pair->coverage[rect].rect, *PlaneBasis::of((rect == 0 ? bg_seg : fg_seg).plane), *basis);
+  }
   std::vector<signed char> label(points.rows(), kNoPlane);
-  for (auto r : bg_seg.members) label[r] = 0;
-  for (auto r : fg_seg.members) label[r] = 1;
+  for (int rect = 0; rect < 2; ++rect)
+    for (auto r : (rect == 0 ? bg_seg : fg_seg).members) {
+      const Eigen::Vector2d q = bases[rect].to2d(pointAt(points, r));
+      if (placed[rect].signedDistance(q, placed[rect].nearestSide(q)) <= o.membership_margin_m ||
+          placed[rect].contains(q))
+        label[r] = static_cast<signed char>(rect);
+    }
   const ScanRings rings = buildScanRings(points, o.rings);
   if (rings.rings.empty()) return fail("laser: no scan rings found in the cloud");
   const EdgeContext ctx = makeEdgeContext(points, rings, label, o);
@@ -624,8 +786,7 @@ LaserTargetResult detectLaserTarget(const PointMatrix& points, const TargetSpec&
   int next_group = 0;
   for (int rect = 0; rect < 2; ++rect) {
     const LaserPlane& plane = result.planes[rect];
-    const auto basis = PlaneBasis::of(plane);
-    if (!basis) return fail("laser: the target's plane is nearly horizontal; hold the target upright");
+    const PlaneBasis* basis = &bases[rect];
     std::vector<LaserEdgePoint> edges;
     std::vector<int> group;
     ringTransitions(ctx, plane, rect, edges, group, next_group);
@@ -638,26 +799,58 @@ LaserTargetResult detectLaserTarget(const PointMatrix& points, const TargetSpec&
     for (int g : group) ++group_count[g];
     RectFitInput in;
     for (std::size_t i = 0; i < edges.size(); ++i) {
+      in.points.push_back(edges[i].point);
       in.q.push_back(basis->to2d(edges[i].point));
       in.bracket.emplace_back(basis->ex.dot(edges[i].bracket), basis->ey.dot(edges[i].bracket));
       in.group_size.push_back(group_count[group[i]]);
     }
-    const auto start = initialRectangle(in, rectangleSize(spec, rect), o, &why);
-    if (!start) return fail(std::string("laser: ") + name + " rectangle: " + why);
-    const Rect2d fitted = fitKnownRectangle(in, *start, o);
+    const Rect2d start = placed[rect];
+    // Samples far from every side belong to something touching the board (its post), not to it.
+    // A bracket crossing its side at a shallow angle comes from a scan line running along the
+    // edge, through a stretch of mixed returns that no range test separates: dropped too.
+    RectFitInput gated;
+    std::vector<LaserEdgePoint> kept;
+    for (std::size_t i = 0; i < edges.size(); ++i) {
+      const int side = start.nearestSide(in.q[i]);
+      const double d = std::abs(start.signedDistance(in.q[i], side));
+      if (d > o.edge_gate_m + 0.5 * in.bracket[i].norm()) continue;
+      const double crossing = std::abs(in.bracket[i].normalized().dot(start.outward(side)));
+      if (!(crossing >= std::sin(o.min_crossing_angle_deg * kDegToRad))) continue;
+      gated.points.push_back(in.points[i]);
+      gated.q.push_back(in.q[i]);
+      gated.bracket.push_back(in.bracket[i]);
+      gated.group_size.push_back(in.group_size[i]);
+      kept.push_back(edges[i]);
+    }
+    if (kept.size() < 12)
+      return fail(std::string("laser: only ") + std::to_string(kept.size()) + " edge samples near the " + name +
+                  " rectangle's outline");
+    in = std::move(gated);
+    edges = std::move(kept);
+    const Rect2d fitted = fitKnownRectangle(in, start, o);
     const auto c2 = fitted.corners();
     for (int k = 0; k < 4; ++k) initial[cornerIndex(rect, k)] = basis->to3d(c2[k]);
     for (std::size_t i = 0; i < edges.size(); ++i) {
       edges[i].side = fitted.nearestSide(in.q[i]);
       const Eigen::Vector2d o2 = fitted.outward(edges[i].side);
       const Eigen::Vector3d across = o2.x() * basis->ex + o2.y() * basis->ey;
-      edges[i].sigma_m = acrossSigma(edges[i], across, o.edge_sigma_floor_m, in.group_size[i]);
+      edges[i].sigma_m = acrossSigma(edges[i].point, std::abs(edges[i].bracket.dot(across)), o, in.group_size[i]);
     }
     result.edges.insert(result.edges.end(), edges.begin(), edges.end());
   }
   result.initial_corners = initial;
 
-  // 6. Joint constrained refinement of the eight corners.
+  // 6. Joint constrained refinement of the eight corners. Each corner keeps to its plane within
+  // that plane's uncertainty there: offset σ/√N plus tilt σ/(√N·spread) times the lever arm.
+  std::array<double, kNumCorners> plane_sigma{};
+  for (int i = 0; i < kNumCorners; ++i) {
+    const LaserPlane& plane = result.planes[i / 4];
+    const double n = std::max(plane.fit_points, 1);
+    const double lever = (initial[i] - plane.centroid).norm();
+    const double offset_var = plane.rms_m * plane.rms_m / n;
+    const double tilt_var = offset_var / std::max(plane.spread_m * plane.spread_m, 1e-6);
+    plane_sigma[i] = std::sqrt(offset_var + tilt_var * lever * lever + o.plane_tolerance_m * o.plane_tolerance_m);
+  }
   auto measurements = [&](const TargetCorners& c, std::vector<double>& r) {
     for (const LaserEdgePoint& e : result.edges) {
       const Eigen::Vector3d& a = c[cornerIndex(e.rect, e.side)];
@@ -666,8 +859,7 @@ LaserTargetResult detectLaserTarget(const PointMatrix& points, const TargetSpec&
       const Eigen::Vector3d across = along.cross(result.planes[e.rect].normal).normalized();
       r.push_back(huberResidual(across.dot(e.point - a) / e.sigma_m, o.huber_k));
     }
-    for (int i = 0; i < kNumCorners; ++i)
-      r.push_back(result.planes[i / 4].signedDistance(c[i]) / o.plane_tolerance_m);
+    for (int i = 0; i < kNumCorners; ++i) r.push_back(result.planes[i / 4].signedDistance(c[i]) / plane_sigma[i]);
   };
   result.refine = refineCorners(initial, spec, measurements, o.refine);
   result.corners = result.refine.corners;

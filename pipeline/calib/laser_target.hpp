@@ -58,7 +58,8 @@ struct LaserTargetOptions {
   double parallel_tolerance_deg = 6.0;
   /// ... largest deviation of their distance from the stand-off [m] ...
   double standoff_tolerance_m = 0.06;
-  /// ... and largest relative deviation of a segment's extents from its rectangle's size.
+  /// ... and a segment must cover its rectangle: at most this fraction of its points outside the
+  /// best-placed rectangle of the known size, and at most this relative shortfall of extent.
   double size_tolerance = 0.35;
   /// Final foreground fit: circle radius as a fraction of half the foreground's smaller side.
   double centre_circle_fraction = 0.8;
@@ -66,12 +67,23 @@ struct LaserTargetOptions {
   double gap_factor = 1.6;
   /// A neighbour return nearer than the plane by more than this is an occluder, not an edge [m].
   double occlusion_margin_m = 0.05;
-  /// Refinement: corners stay on their fitted plane within this 1σ [m].
-  double plane_tolerance_m = 0.002;
+  /// Refinement: corners stay on their fitted plane within the plane's own uncertainty at the
+  /// corner (from its fit residuals and extent) plus this 1σ [m].
+  double plane_tolerance_m = 0.001;
+  /// Full divergence angle of a laser beam [mrad] (HDL-64E: ~2). A beam's footprint blurs where
+  /// an edge appears by up to its radius in every direction, also across the bracket.
+  double beam_divergence_mrad = 3.0;
   /// Smallest 1σ of an edge sample across its edge [m] (mechanical edge quality).
   double edge_sigma_floor_m = 0.002;
   /// Huber threshold of edge residuals, in σ.
   double huber_k = 2.5;
+  /// Edge samples farther than this (plus half their bracket) from the placed rectangle's
+  /// outline are dropped: they outline something attached to the board [m].
+  double edge_gate_m = 0.03;
+  /// Brackets crossing their edge at less than this angle are dropped [deg].
+  double min_crossing_angle_deg = 30.0;
+  /// A plane's returns beyond its placed outline by more than this are not the board's [m].
+  double membership_margin_m = 0.02;
   /// The known-size rectangle fit alternates side assignment and LM this many times.
   int rectangle_fit_rounds = 4;
   CornerRefineOptions refine;
@@ -87,6 +99,7 @@ struct LaserPlane {
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
   int fit_points = 0;   // points of the final fit
   double rms_m = 0.0;   // RMS point-to-plane residual of the final fit
+  double spread_m = 0.0; // RMS extent of the fit points along the plane's narrower in-plane axis
   double signedDistance(const Eigen::Vector3d& p) const { return normal.dot(p - centroid); }
 };
 

@@ -1,5 +1,6 @@
 #include "pipeline/calib/rigid_fit.hpp"
 
+#include <Eigen/Cholesky>
 #include <Eigen/SVD>
 #include <cassert>
 #include <cmath>
@@ -34,8 +35,7 @@ bool RigidFitOptions::isValid(std::string* why) const {
     if (why) *why = m;
     return false;
   };
-  if (!(sigma_3d_m > 0.0)) return fail("sigma_3d_m must be > 0");
-  if (!(sigma_px > 0.0)) return fail("sigma_px must be > 0");
+  if (!(sigma_floor_m > 0.0)) return fail("sigma_floor_m must be > 0");
   if (!(huber_k > 0.0)) return fail("huber_k must be > 0");
   if (!(min_depth_m >= 0.0)) return fail("min_depth_m must be >= 0");
   if (!(min_spread_m >= 0.0)) return fail("min_spread_m must be >= 0");
@@ -143,33 +143,27 @@ RigidFitResult fitExtrinsic(const std::vector<CornerCorrespondence>& corresponde
   }
   result.T_camera_lidar_closed_form = *T0;
 
+  // Whitening of each pair's difference (camera frame): Σ = R Σ_L Rᵀ + Σ_C + σ_floor² I = L Lᵀ,
+  // with R from the closed-form start (the covariance barely changes over the refinement).
+  std::vector<Eigen::Matrix3d> whiten;
+  for (const auto& c : correspondences) {
+    const Eigen::Matrix3d R = T0->linear();
+    const Eigen::Matrix3d cov = R * c.cov_lidar * R.transpose() + c.cov_camera +
+                                options.sigma_floor_m * options.sigma_floor_m * Eigen::Matrix3d::Identity();
+    whiten.push_back(cov.llt().matrixL().solve(Eigen::Matrix3d::Identity()));
+  }
   // Refine in the camera frame (T = exp(δ) · T0, via the inverse's right increment) so that a
   // rotation increment turns image points about the optical centre, decoupled from translation.
   const Eigen::Isometry3d T0_inv = T0->inverse();
-  auto transformOf = [&](const Eigen::VectorXd& x) {
-    return applyIncrement(T0_inv, x.head<6>()).inverse();
-  };
+  auto transformOf = [&](const Eigen::VectorXd& x) { return applyIncrement(T0_inv, x.head<6>()).inverse(); };
   auto residuals = [&](const Eigen::VectorXd& x, Eigen::VectorXd& r) {
     const Eigen::Isometry3d T = transformOf(x);
-    r.resize(static_cast<Eigen::Index>(correspondences.size() * 5));
-    Eigen::Index k = 0;
-    for (const auto& c : correspondences) {
-      const Eigen::Vector3d p = T * c.p_lidar;
-      const Eigen::Vector3d d = (p - c.p_camera) / options.sigma_3d_m;
-      const double n3 = d.norm();
-      const double scale3 = n3 > 0 ? huberResidual(n3, options.huber_k) / n3 : 1.0;
-      for (int i = 0; i < 3; ++i) r[k++] = d[i] * scale3;
-      Eigen::Vector2d uv_l, uv_c;
-      if (camera.project(p, &uv_l, options.min_depth_m) && camera.project(c.p_camera, &uv_c, options.min_depth_m)) {
-        const Eigen::Vector2d e = (uv_l - uv_c) / options.sigma_px;
-        const double n2 = e.norm();
-        const double scale2 = n2 > 0 ? huberResidual(n2, options.huber_k) / n2 : 1.0;
-        r[k++] = e[0] * scale2;
-        r[k++] = e[1] * scale2;
-      } else {
-        r[k++] = 0.0;
-        r[k++] = 0.0;
-      }
+    r.resize(static_cast<Eigen::Index>(correspondences.size() * 3));
+    for (std::size_t i = 0; i < correspondences.size(); ++i) {
+      const Eigen::Vector3d d = whiten[i] * (T * correspondences[i].p_lidar - correspondences[i].p_camera);
+      const double n = d.norm();
+      const double scale = n > 0 ? huberResidual(n, options.huber_k) / n : 1.0;
+      r.segment<3>(static_cast<Eigen::Index>(3 * i)) = d * scale;
     }
   };
   Eigen::VectorXd x = Eigen::VectorXd::Zero(6);

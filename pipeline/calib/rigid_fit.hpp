@@ -1,12 +1,12 @@
 #pragma once
 // The lidar→camera extrinsic from 3D corner correspondences p_C ≈ R p_L + t (Sec. 5.1).
 //
-// A closed-form start (Kabsch / Horn: SVD of the weighted cross-covariance) is refined by
-// Levenberg–Marquardt on a cost that matches the sensors' error structure: the camera's 3D
-// corners are precise across the line of sight and poor along it (their depth comes from the
-// target's apparent size), so each correspondence contributes both its 3D difference (σ_3d) and
-// the difference of the two points back-projected into the image (σ_px). A Huber loss keeps a
-// single bad corner from dragging the solution.
+// A closed-form start (Kabsch / Horn: SVD of the cross-covariance) is refined by
+// Levenberg–Marquardt on the Mahalanobis distance of each corner pair, using the covariances the
+// two corner refinements propagate (a laser corner is uncertain along the target's poorly
+// sampled edges, a camera corner along the line of sight). A Huber loss keeps one bad corner from
+// dragging the solution. The back-projection error of Sec. 5.1 — both points projected into the
+// image — is reported, not minimised.
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <optional>
@@ -28,15 +28,18 @@ std::optional<Eigen::Isometry3d> kabsch(const std::vector<Eigen::Vector3d>& from
 struct CornerCorrespondence {
   Eigen::Vector3d p_lidar = Eigen::Vector3d::Zero();   // [m], lidar frame
   Eigen::Vector3d p_camera = Eigen::Vector3d::Zero();  // [m], camera frame
+  /// Covariances of the two corners in their own frames [m²]; zero when unknown.
+  Eigen::Matrix3d cov_lidar = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d cov_camera = Eigen::Matrix3d::Zero();
   int pose = 0;    // which target pose (frame) it came from
   int corner = 0;  // corner index 0..7 (see target.hpp)
 };
 
 struct RigidFitOptions {
-  /// 1σ of a corner's 3D disagreement between the sensors [m]; the paper reports 4–20 mm.
-  double sigma_3d_m = 0.01;
-  /// 1σ of the back-projected disagreement [px]; sub-pixel corners make 0.5 px a fair prior.
-  double sigma_px = 0.5;
+  /// Added to every pair's covariance as σ² I [m]: what the propagated covariances miss
+  /// (systematic edge effects, target manufacturing). With no covariances given, the fit
+  /// weights all corners alike.
+  double sigma_floor_m = 0.002;
   /// Huber threshold in units of σ: residuals beyond it count linearly.
   double huber_k = 3.0;
   /// Points closer than this to the camera are not back-projected (behind / degenerate) [m].

@@ -8,7 +8,6 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr ClassId kTarmac{0}, kPavement{1}, kBrick{4}, kConcrete{6}, kFoliage{8}, kVehicle{9};
-constexpr std::size_t kLeaves = 10;
 
 /// SplitMix64: a tiny, portable deterministic generator.
 std::uint64_t mix(std::uint64_t x) {
@@ -95,37 +94,60 @@ SyntheticFrame StreetScene::frame(std::size_t i) const {
       f.truth.push_back(cls);
     }
   }
-  const std::size_t n = pts.size();
+  PointMatrix points(static_cast<Eigen::Index>(pts.size()), 4);
+  for (std::size_t k = 0; k < pts.size(); ++k) points.row(static_cast<Eigen::Index>(k)) = pts[k].transpose();
+  f.scan = noisyScan(points, f.truth, f.pose.T_world_lidar, i, params_.seed, params_.patch_error_rate,
+                     ClassSet::defaultSet());
   f.scan.stamp_ns = static_cast<std::int64_t>(i) * 100'000'000 + 1'000'000'000;
   f.scan.frame_id = "street#" + std::to_string(i);
-  f.scan.points_lidar.resize(static_cast<Eigen::Index>(n), 4);
-  f.scan.posterior.resize(static_cast<Eigen::Index>(n), kLeaves);
-  f.scan.class_id.resize(n);
-  f.scan.source_index.resize(n);
-  f.scan.segment_id.assign(n, -1);
+  return f;
+}
+
+LabelledScan noisyScan(const PointMatrix& points_lidar, const std::vector<ClassId>& truth,
+                       const Eigen::Isometry3d& T_world_lidar, std::size_t frame_index, std::uint64_t seed,
+                       double patch_error_rate, const ClassSet& classes, std::vector<ClassId>* kept) {
+  const std::size_t k_leaves = classes.numLeaves();
+  std::vector<Eigen::Index> rows;
+  std::vector<ClassId> leaf_truth;
+  for (std::size_t k = 0; k < truth.size(); ++k) {
+    if (truth[k].isIgnored() || !classes.contains(truth[k])) continue;
+    ClassId leaf = truth[k];
+    for (std::size_t c = 0; c < k_leaves && !classes.info(leaf).is_leaf; ++c)
+      if (classes.covers(truth[k], ClassId(std::uint8_t(c)))) leaf = ClassId(std::uint8_t(c));
+    rows.push_back(static_cast<Eigen::Index>(k));
+    leaf_truth.push_back(leaf);
+  }
+  const std::size_t n = rows.size();
+  LabelledScan scan;
+  scan.points_lidar.resize(static_cast<Eigen::Index>(n), 4);
+  scan.posterior.resize(static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(k_leaves));
+  scan.class_id.resize(n);
+  scan.source_index.resize(n);
+  scan.segment_id.assign(n, -1);
+  std::uint64_t rng = mix(seed * 1000003ull + frame_index * 7 + 1);
   for (std::size_t k = 0; k < n; ++k) {
     const auto row = static_cast<Eigen::Index>(k);
-    f.scan.points_lidar.row(row) = pts[k].transpose();
-    f.scan.source_index[k] = static_cast<std::uint32_t>(k);
+    scan.points_lidar.row(row) = points_lidar.row(rows[k]);
+    scan.source_index[k] = static_cast<std::uint32_t>(rows[k]);
     // Errors come in patches: one decision per (frame, 2 m cell, true class).
-    const Eigen::Vector3d w = f.pose.T_world_lidar * pts[k].head<3>().cast<double>();
-    std::uint64_t patch = mix(params_.seed ^ mix(i * 7919 + f.truth[k].value) ^
+    const Eigen::Vector3d w = T_world_lidar * points_lidar.row(rows[k]).head<3>().transpose().cast<double>();
+    std::uint64_t patch = mix(seed ^ mix(frame_index * 7919 + leaf_truth[k].value) ^
                               mix(std::uint64_t(std::floor(w.x() / 2) + 1e6) * 31 + std::uint64_t(std::floor(w.y() / 2) + 1e6)) ^
                               mix(std::uint64_t(std::floor(w.z() / 2) + 1e6)));
-    ClassId shown = f.truth[k];
-    if (uniform(patch) < params_.patch_error_rate)
-      shown = ClassId(static_cast<std::uint8_t>((f.truth[k].value + 1 + std::uint64_t(uniform(patch) * (kLeaves - 1))) % kLeaves));
+    ClassId shown = leaf_truth[k];
+    if (uniform(patch) < patch_error_rate)
+      shown = ClassId(static_cast<std::uint8_t>((leaf_truth[k].value + 1 + std::uint64_t(uniform(patch) * double(k_leaves - 1))) % k_leaves));
     const double peak = 0.35 + 0.6 * uniform(rng);
     double rest_total = 0;
-    for (std::size_t c = 0; c < kLeaves; ++c) rest_total += f.scan.posterior(row, static_cast<Eigen::Index>(c)) = float(0.1 + uniform(rng));
-    for (std::size_t c = 0; c < kLeaves; ++c)
-      f.scan.posterior(row, static_cast<Eigen::Index>(c)) *= float((1 - peak) / rest_total);
-    f.scan.posterior(row, shown.value) += float(peak);
+    for (std::size_t c = 0; c < k_leaves; ++c) rest_total += scan.posterior(row, static_cast<Eigen::Index>(c)) = float(0.1 + uniform(rng));
+    for (std::size_t c = 0; c < k_leaves; ++c) scan.posterior(row, static_cast<Eigen::Index>(c)) *= float((1 - peak) / rest_total);
+    scan.posterior(row, shown.value) += float(peak);
     Eigen::Index arg;
-    f.scan.posterior.row(row).maxCoeff(&arg);
-    f.scan.class_id[k] = ClassId(static_cast<std::uint8_t>(arg));
+    scan.posterior.row(row).maxCoeff(&arg);
+    scan.class_id[k] = ClassId(static_cast<std::uint8_t>(arg));
   }
-  return f;
+  if (kept) *kept = leaf_truth;
+  return scan;
 }
 
 IouReport computeIou(const std::vector<ClassId>& truth, const std::vector<ClassId>& predicted, std::size_t num_classes) {

@@ -51,6 +51,15 @@ class StreetScene {
   bool cast(const Eigen::Vector3d& o, const Eigen::Vector3d& d, double* t, ClassId* cls) const;
 };
 
+/// A labelled scan of `points_lidar` whose labels are `truth` corrupted like a segment-voting
+/// classifier errs (see the file comment): one decision per (frame, 2 m world cell, true class)
+/// with probability `patch_error_rate`, posteriors of random strength. Ignored truth labels are
+/// dropped; labels naming inner nodes are replaced by their first leaf. `kept` (optional) gets
+/// the truth of the points kept. Deterministic for (seed, frame_index).
+LabelledScan noisyScan(const PointMatrix& points_lidar, const std::vector<ClassId>& truth,
+                       const Eigen::Isometry3d& T_world_lidar, std::size_t frame_index, std::uint64_t seed,
+                       double patch_error_rate, const ClassSet& classes, std::vector<ClassId>* kept = nullptr);
+
 /// Per-class intersection-over-union of predicted vs true labels (kIgnored entries skipped).
 struct IouReport {
   std::vector<double> iou;  // per leaf, NaN when the class never occurs

@@ -12,7 +12,10 @@ target_sources(semmap_pipeline_tests PRIVATE
   features_test.cpp
   segmentation_test.cpp
   vote_test.cpp
+  labeller_test.cpp
 )
+# The real-frame labeller test reads KITTI through the production driver.
+target_link_libraries(semmap_pipeline_tests PRIVATE semmap::drivers)
 
 # learning: ground split, svm, platt, model, metrics
 target_sources(semmap_pipeline_tests PRIVATE

@@ -1,1 +1,257 @@
-// training tests: being written (learning)
+#include "pipeline/training.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "pipeline/error.hpp"
+
+namespace semmap {
+namespace {
+
+const ClassSet& cs() { return ClassSet::defaultSet(); }
+ClassId id(const char* name) { return *cs().find(name); }
+
+TEST(DataSelection, ParsesRangesAndKeepsPlainPaths) {
+  const DataSelection a = DataSelection::parse("/data/camvid@0:3,4:7");
+  EXPECT_EQ(a.path, "/data/camvid");
+  EXPECT_EQ(a.frames(12), (std::vector<std::size_t>{0, 1, 2, 4, 5, 6}));
+  const DataSelection b = DataSelection::parse("sim:street?frames=3&seed=1");
+  EXPECT_EQ(b.path, "sim:street?frames=3&seed=1");
+  EXPECT_EQ(b.frames(3).size(), 3u);
+  EXPECT_EQ(DataSelection::parse("me@host/dir").path, "me@host/dir");  // not a range list
+  EXPECT_EQ(DataSelection::parse("x@5:100").frames(7), (std::vector<std::size_t>{5, 6}));
+}
+
+TEST(SamplePixels, SkipsBoundariesIgnoredAndCaps) {
+  cv::Mat labels(40, 60, CV_8UC1, cv::Scalar(kIgnored.value));
+  labels(cv::Rect(0, 0, 30, 40)).setTo(id("tarmac").value);
+  labels(cv::Rect(30, 0, 30, 40)).setTo(id("grass").value);
+  labels(cv::Rect(50, 30, 10, 10)).setTo(kIgnored.value);
+  PixelSampleOptions o;
+  o.stride_px = 2;
+  o.boundary_margin_px = 3;
+  o.max_per_label = 1000;
+  std::vector<Eigen::Vector2f> uv;
+  std::vector<ClassId> l;
+  samplePixels(labels, o, 1, &uv, &l);
+  ASSERT_EQ(uv.size(), l.size());
+  ASSERT_FALSE(uv.empty());
+  for (std::size_t i = 0; i < uv.size(); ++i) {
+    EXPECT_FALSE(l[i].isIgnored());
+    EXPECT_GT(std::abs(uv[i].x() - 29.5f), 3.0f) << "boundary pixel kept";
+    EXPECT_EQ(labels.at<std::uint8_t>(static_cast<int>(uv[i].y()), static_cast<int>(uv[i].x())), l[i].value);
+  }
+  o.max_per_label = 5;
+  samplePixels(labels, o, 1, &uv, &l);
+  EXPECT_EQ(uv.size(), 10u);
+}
+
+TEST(TrainingSet, ReservoirsAreCappedUniformSamples) {
+  TrainingSetOptions o;
+  o.reservoir_per_class = 500;
+  TrainingSet set(cs(), o);
+  LabelledRows rows;
+  rows.kind = SampleKind::kScanOnly;
+  rows.full = FeatureMatrix::Zero(20000, feature_col::kFullDims);
+  for (int i = 0; i < 20000; ++i) {
+    rows.full(i, 0) = static_cast<float>(i);
+    rows.labels.push_back(i % 2 ? id("tarmac") : kIgnored);
+  }
+  set.add(rows);
+  ASSERT_EQ(set.reservoirs().size(), 1u);
+  const auto& r = set.reservoirs().begin()->second;
+  EXPECT_EQ(r.seen, 10000u);
+  ASSERT_EQ(r.count(), 500u);
+  double mean = 0;
+  for (std::size_t i = 0; i < r.count(); ++i) mean += r.row(i)[0] / 500.0;
+  EXPECT_NEAR(mean, 10000.0, 1200.0);  // uniform over 0..20000: sd of the mean ~ 260
+  rows.labels[1] = ClassId(200);
+  EXPECT_THROW(set.add(rows), Error);
+}
+
+/// A street corner in front of a KITTI-like rig: road (tarmac) and a building face (labelled
+/// coarsely as `wall`), plus road behind the car that the camera does not see.
+Frame syntheticFrame() {
+  Frame f;
+  f.id = "synthetic";
+  f.camera.K << 160, 0, 160, 0, 160, 60, 0, 0, 1;
+  f.camera.width = 320;
+  f.camera.height = 120;
+  Eigen::Matrix3d R;
+  R << 0, -1, 0, 0, 0, -1, 1, 0, 0;  // camera z = lidar x, x = -y, y = -z
+  f.T_camera_lidar = Eigen::Isometry3d::Identity();
+  f.T_camera_lidar.linear() = R;
+  f.image_bgr = cv::Mat(120, 320, CV_8UC3, cv::Scalar(60, 60, 60));
+  f.image_bgr(cv::Rect(0, 0, 320, 60)).setTo(cv::Scalar(40, 40, 180));
+  std::vector<Eigen::Vector4f> pts;
+  for (float x = -15; x <= 20; x += 0.25f)
+    for (float y = -4; y <= 4; y += 0.25f) {
+      if (std::abs(x) < 3) continue;
+      pts.emplace_back(x, y, -1.73f, 0.3f);
+      f.point_labels.push_back(id("tarmac"));
+    }
+  for (float x = 4; x <= 20; x += 0.25f)
+    for (float z = -1.5f; z <= 2.0f; z += 0.25f) {
+      pts.emplace_back(x, 4.5f, z, 0.5f);
+      f.point_labels.push_back(id("wall"));
+    }
+  f.points_lidar.resize(static_cast<Eigen::Index>(pts.size()), 4);
+  for (std::size_t i = 0; i < pts.size(); ++i) f.points_lidar.row(static_cast<Eigen::Index>(i)) = pts[i].transpose();
+  return f;
+}
+
+TEST(ExtractTrainingData, SplitsAFrameIntoKinds) {
+  const Frame frame = syntheticFrame();
+  const auto options = SampleExtractionOptions::fromLabeller(LabellerOptions{}, FeatureSpec{});
+  const FrameTrainingData d = extractTrainingData(frame, options);
+  bool have_frame = false, have_scan = false;
+  for (const auto& rows : d.rows) {
+    ASSERT_EQ(static_cast<std::size_t>(rows.full.rows()), rows.labels.size());
+    for (Eigen::Index i = 0; i < rows.full.rows(); ++i) {
+      const float hist = rows.full.row(i).segment(feature_col::kSatHist, feature_col::kBins).sum();
+      if (rows.kind == SampleKind::kFrame) {
+        EXPECT_GE(rows.full(i, feature_col::kImageX), 0.0f);
+        EXPECT_LE(rows.full(i, feature_col::kImageX), 1.0f);
+        EXPECT_NEAR(hist, 1.0f, 1e-3f);  // the saturation histogram sums to 1
+      } else {
+        EXPECT_EQ(hist, 0.0f);  // no image, no appearance
+      }
+      if (rows.labels[static_cast<std::size_t>(i)] == id("tarmac")) EXPECT_GT(rows.full(i, feature_col::kNormalCos), 0.9f);
+    }
+    have_frame |= rows.kind == SampleKind::kFrame;
+    have_scan |= rows.kind == SampleKind::kScanOnly;
+  }
+  EXPECT_TRUE(have_frame);
+  EXPECT_TRUE(have_scan);  // the road behind the car
+  ASSERT_GT(d.ground.size(), 0u);
+  std::size_t ground = 0;
+  for (auto g : d.ground.is_ground) ground += g;
+  EXPECT_GT(ground, 0u);
+  EXPECT_LT(ground, d.ground.size());
+
+  Frame bad = frame;
+  bad.point_labels.pop_back();
+  EXPECT_THROW(extractTrainingData(bad, options), Error);
+}
+
+TEST(ExtractTrainingData, LabelImagesGivePixelRows) {
+  Frame f;
+  f.id = "image";
+  f.image_bgr = cv::Mat(60, 80, CV_8UC3, cv::Scalar(30, 160, 40));
+  f.camera.K << 80, 0, 40, 0, 80, 30, 0, 0, 1;
+  f.camera.width = 80;
+  f.camera.height = 60;
+  f.pixel_labels = cv::Mat(60, 80, CV_8UC1, cv::Scalar(id("foliage").value));
+  const auto d = extractTrainingData(f, SampleExtractionOptions{});
+  ASSERT_EQ(d.rows.size(), 1u);
+  EXPECT_EQ(d.rows[0].kind, SampleKind::kImageOnly);
+  EXPECT_GT(d.rows[0].full.rows(), 100);
+  EXPECT_EQ(d.ground.size(), 0u);
+}
+
+// ---- trainModel on synthetic clusters ---------------------------------------------------------
+
+/// Rows around a class mean in every column (appearance columns zero for scans).
+LabelledRows clusterRows(SampleKind kind, ClassId label, int n, std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> noise(0.0f, 0.07f);
+  LabelledRows rows;
+  rows.kind = kind;
+  rows.full = FeatureMatrix::Zero(n, feature_col::kFullDims);
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < feature_col::kFullDims; ++j) {
+      if (kind == SampleKind::kScanOnly && FeatureSpec::isAppearanceColumn(j)) continue;
+      if (kind == SampleKind::kImageOnly && !FeatureSpec::isAppearanceColumn(j)) continue;
+      rows.full(i, j) = static_cast<float>((label.value * 29 + j * 13) % 19) / 19.0f + noise(rng);
+    }
+    // Ground split features: ground low and level, the rest tall and vertical.
+    if (kind != SampleKind::kImageOnly) {
+      const bool g = cs().info(label).is_ground;
+      rows.full(i, feature_col::kHeight) = g ? 0.02f * noise(rng) : 1.0f + std::abs(noise(rng)) * 10;
+      rows.full(i, feature_col::kNormalCos) = g ? 0.98f : 0.1f + std::abs(noise(rng));
+    }
+    rows.labels.push_back(label);
+  }
+  return rows;
+}
+
+TEST(TrainModel, TrainsExpertsFromEachKindOfData) {
+  TrainingSet set(cs());
+  std::uint32_t seed = 1;
+  for (const char* c : {"tarmac", "grass", "wall", "foliage"}) set.add(clusterRows(SampleKind::kScanOnly, id(c), 150, seed++));
+  for (const char* c : {"tarmac", "pavement", "wall", "foliage", "vehicle"}) set.add(clusterRows(SampleKind::kImageOnly, id(c), 150, seed++));
+  // Synthetic wall materials fill what no regular data labels; synthetic tarmac is not needed.
+  for (const char* c : {"brick_wall", "stone_wall", "tarmac"}) set.add(clusterRows(SampleKind::kImageOnly, id(c), 150, seed++), true);
+
+  TrainingOptions o;
+  o.per_class = 80;
+  o.calib_per_class = 30;
+  o.min_samples = 40;
+  o.seed = 3;
+  TrainingReport report;
+  int calls = 0;
+  const Model m = trainModel(set, o, [&](const TrainingProgress&) { ++calls; }, &report);
+  EXPECT_GT(calls, 0);
+
+  auto find = [&](ExpertKind k, Branch b) -> const Expert* {
+    for (const auto& e : m.contents().experts)
+      if (e.kind == k && e.branch == b) return &e;
+    return nullptr;
+  };
+  ASSERT_NE(find(ExpertKind::kGeometry, Branch::kGround), nullptr);
+  ASSERT_NE(find(ExpertKind::kGeometry, Branch::kNonGround), nullptr);
+  ASSERT_NE(find(ExpertKind::kSplitter, Branch::kAll), nullptr);
+  EXPECT_EQ(find(ExpertKind::kFull, Branch::kGround), nullptr);  // no frames with both
+  const Expert* app = find(ExpertKind::kAppearance, Branch::kNonGround);
+  ASSERT_NE(app, nullptr);
+  bool refined = false;
+  for (const auto& c : app->classifiers) {
+    if (c.refines) {
+      refined = true;
+      EXPECT_EQ(*c.refines, id("wall"));
+    }
+  }
+  EXPECT_TRUE(refined) << "supplementary wall materials should refine `wall`";
+  for (const auto& c : find(ExpertKind::kAppearance, Branch::kGround)->classifiers)
+    if (c.target == id("tarmac")) EXPECT_LE(c.train_positives + c.calib_positives, 150u) << "supplementary tarmac was used";
+
+  // Held-out rows of every kind are classified.
+  int correct = 0, n = 0;
+  for (const char* c : {"tarmac", "grass", "wall", "foliage"}) {
+    const LabelledRows rows = clusterRows(SampleKind::kScanOnly, id(c), 30, 100 + seed++);
+    std::vector<std::uint8_t> g(30);
+    for (std::size_t i = 0; i < 30; ++i) g[i] = m.ground().isGround(rows.full(static_cast<Eigen::Index>(i), feature_col::kHeight),
+                                                                     rows.full(static_cast<Eigen::Index>(i), feature_col::kNormalCos));
+    const auto p = m.posteriors(rows.full, false, g);
+    for (Eigen::Index i = 0; i < p.rows(); ++i, ++n) {
+      Eigen::Index best;
+      p.row(i).maxCoeff(&best);
+      correct += cs().covers(id(c), ClassId(static_cast<std::uint8_t>(best)));
+    }
+  }
+  for (const char* c : {"pavement", "vehicle", "brick_wall"}) {
+    const LabelledRows rows = clusterRows(SampleKind::kImageOnly, id(c), 30, 200 + seed++);
+    const auto p = m.posteriors(rows.full, Evidence::kAppearanceOnly, {});
+    for (Eigen::Index i = 0; i < p.rows(); ++i, ++n) {
+      Eigen::Index best;
+      p.row(i).maxCoeff(&best);
+      correct += best == id(c).value;
+    }
+  }
+  EXPECT_GT(static_cast<double>(correct) / n, 0.85);
+  EXPECT_LT(m.ground().training_error, 0.02f);
+}
+
+TEST(TrainModel, RefusesDataWithNothingToLearn) {
+  TrainingSet set(cs());
+  set.add(clusterRows(SampleKind::kScanOnly, id("tarmac"), 200, 1));
+  EXPECT_THROW(trainModel(set, TrainingOptions{}), Error);
+  TrainingOptions bad;
+  bad.per_class = 0;
+  EXPECT_THROW(trainModel(set, bad), Error);
+}
+
+}  // namespace
+}  // namespace semmap

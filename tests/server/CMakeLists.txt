@@ -10,6 +10,7 @@ target_sources(semmap_server_tests PRIVATE
 
 # map store: SIGKILL crash test of ingest, CLI query/export
 target_sources(semmap_server_tests PRIVATE
+  ingest_crash_test.cpp
 )
 
 # server: semmapd end-to-end (live source, queries, SIGTERM, reopen)

@@ -1,0 +1,195 @@
+#include "pipeline/calib/edge_alignment.hpp"
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+#include <limits>
+#include <opencv2/imgproc.hpp>
+
+namespace semmap::calib {
+namespace {
+
+Eigen::Vector3d pointAt(const PointMatrix& p, std::uint32_t row) {
+  return {double(p(row, 0)), double(p(row, 1)), double(p(row, 2))};
+}
+
+CameraModel scaledCamera(const CameraModel& cam, double s, int width, int height) {
+  CameraModel c = cam;
+  // Pixel centres: u' = s (u + ½) − ½.
+  c.K(0, 0) *= s;
+  c.K(1, 1) *= s;
+  c.K(0, 1) *= s;
+  c.K(0, 2) = s * (cam.K(0, 2) + 0.5) - 0.5;
+  c.K(1, 2) = s * (cam.K(1, 2) + 0.5) - 0.5;
+  c.width = width;
+  c.height = height;
+  return c;
+}
+
+struct EdgePoint {
+  std::uint32_t row;
+  float weight;
+};
+
+/// Near sides of depth jumps along each scan line.
+std::vector<EdgePoint> depthEdges(const PointMatrix& points, const EdgeAlignmentOptions& o) {
+  const ScanRings rings = buildScanRings(points, o.rings);
+  std::vector<EdgePoint> out;
+  for (const ScanRing& ring : rings.rings) {
+    const auto& idx = ring.indices;
+    const double max_gap = 3.0 * ring.azimuth_step_rad;
+    for (std::size_t k = 0; k < idx.size(); ++k) {
+      const double r = pointAt(points, idx[k]).norm();
+      if (r < o.min_range_m || r > o.max_range_m) continue;
+      double jump = 0.0;
+      for (int side : {-1, 1}) {
+        const std::ptrdiff_t j = static_cast<std::ptrdiff_t>(k) + side;
+        if (j < 0 || j >= static_cast<std::ptrdiff_t>(idx.size())) continue;
+        if (std::abs(azimuthOf(points, idx[j]) - azimuthOf(points, idx[k])) > max_gap) continue;
+        jump = std::max(jump, pointAt(points, idx[j]).norm() - r);
+      }
+      if (jump >= o.min_depth_jump_m) out.push_back({idx[k], static_cast<float>(std::sqrt(jump))});
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+bool EdgeAlignmentOptions::isValid(std::string* why) const {
+  auto fail = [&](const char* m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (!(image_scale > 0.05 && image_scale <= 1.0)) return fail("image_scale must be in (0.05, 1]");
+  if (!(blur_px >= 0.0)) return fail("blur_px must be >= 0");
+  if (!(idt_alpha >= 0.0 && idt_alpha <= 1.0)) return fail("idt_alpha must be in [0, 1]");
+  if (!(idt_gamma > 0.0 && idt_gamma < 1.0)) return fail("idt_gamma must be in (0, 1)");
+  if (!(min_depth_jump_m > 0.0)) return fail("min_depth_jump_m must be > 0");
+  if (!(min_range_m >= 0.0 && max_range_m > min_range_m)) return fail("min_range_m / max_range_m: need 0 <= min < max");
+  if (max_edge_points < 10) return fail("max_edge_points must be >= 10");
+  if (!(frustum_margin_fraction >= 0.0)) return fail("frustum_margin_fraction must be >= 0");
+  return rings.isValid(why);
+}
+
+cv::Mat1f edgeImage(const cv::Mat& image_bgr, double blur_px) {
+  cv::Mat grey;
+  cv::cvtColor(image_bgr, grey, cv::COLOR_BGR2GRAY);
+  cv::Mat1f g;
+  grey.convertTo(g, CV_32F, 1.0 / 255.0);
+  if (blur_px > 0.0) cv::GaussianBlur(g, g, cv::Size(0, 0), blur_px);
+  // Largest absolute difference to the 8 neighbours = max(dilate − g, g − erode).
+  cv::Mat1f hi, lo;
+  const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_RECT, {3, 3});
+  cv::dilate(g, hi, kernel);
+  cv::erode(g, lo, kernel);
+  const cv::Mat1f up = hi - g, down = g - lo;
+  cv::Mat1f e;
+  cv::max(up, down, e);
+  double max_val = 0.0;
+  cv::minMaxLoc(e, nullptr, &max_val);
+  if (max_val > 0.0) e /= max_val;
+  return e;
+}
+
+cv::Mat1f inverseDistanceTransform(const cv::Mat1f& e, double alpha, double gamma) {
+  // max_q E(q) γ^{chessboard(p,q)} by two raster passes: the chessboard metric's unit ball is
+  // the 8-neighbourhood, so propagating γ·D from already-visited neighbours is exact.
+  cv::Mat1f m = e.clone();
+  const float g = static_cast<float>(gamma);
+  const int rows = m.rows, cols = m.cols;
+  for (int v = 0; v < rows; ++v)
+    for (int u = 0; u < cols; ++u) {
+      float best = m(v, u);
+      if (u > 0) best = std::max(best, g * m(v, u - 1));
+      if (v > 0) {
+        best = std::max(best, g * m(v - 1, u));
+        if (u > 0) best = std::max(best, g * m(v - 1, u - 1));
+        if (u + 1 < cols) best = std::max(best, g * m(v - 1, u + 1));
+      }
+      m(v, u) = best;
+    }
+  for (int v = rows - 1; v >= 0; --v)
+    for (int u = cols - 1; u >= 0; --u) {
+      float best = m(v, u);
+      if (u + 1 < cols) best = std::max(best, g * m(v, u + 1));
+      if (v + 1 < rows) {
+        best = std::max(best, g * m(v + 1, u));
+        if (u + 1 < cols) best = std::max(best, g * m(v + 1, u + 1));
+        if (u > 0) best = std::max(best, g * m(v + 1, u - 1));
+      }
+      m(v, u) = best;
+    }
+  return static_cast<float>(alpha) * e + static_cast<float>(1.0 - alpha) * m;
+}
+
+EdgeFrame prepareEdgeFrame(const Frame& frame, const EdgeAlignmentOptions& o) {
+  assert(o.isValid());
+  assert(frame.hasImage() && frame.hasScan() && frame.camera.isValid());
+  EdgeFrame out;
+  cv::Mat small;
+  cv::resize(frame.image_bgr, small, cv::Size(), o.image_scale, o.image_scale, cv::INTER_AREA);
+  out.idt = inverseDistanceTransform(edgeImage(small, o.blur_px), o.idt_alpha, o.idt_gamma);
+  out.camera = scaledCamera(frame.camera, double(small.cols) / frame.image_bgr.cols, small.cols, small.rows);
+
+  const double margin = o.frustum_margin_fraction * std::max(out.camera.width, out.camera.height);
+  std::vector<EdgePoint> edges;
+  for (const EdgePoint& e : depthEdges(frame.points_lidar, o)) {
+    Eigen::Vector2d uv;
+    if (!out.camera.project(frame.T_camera_lidar * pointAt(frame.points_lidar, e.row), &uv, 0.5)) continue;
+    if (uv.x() < -margin || uv.y() < -margin || uv.x() > out.camera.width + margin || uv.y() > out.camera.height + margin)
+      continue;
+    edges.push_back(e);
+  }
+  // Deterministic, evenly spread subsample (the scan order interleaves the whole view).
+  const std::size_t keep = std::min<std::size_t>(edges.size(), static_cast<std::size_t>(o.max_edge_points));
+  for (std::size_t k = 0; k < keep; ++k) {
+    const EdgePoint& e = edges[k * edges.size() / keep];
+    out.points.push_back(pointAt(frame.points_lidar, e.row).cast<float>());
+    out.weights.push_back(e.weight);
+    out.weight_sum += e.weight;
+  }
+  return out;
+}
+
+double edgeScore(const EdgeFrame& f, const Eigen::Isometry3d& T) {
+  if (f.points.empty() || !(f.weight_sum > 0.0)) return std::numeric_limits<double>::quiet_NaN();
+  const Eigen::Matrix3f R = T.linear().cast<float>();
+  const Eigen::Vector3f t = T.translation().cast<float>();
+  const float fx = static_cast<float>(f.camera.K(0, 0)), fy = static_cast<float>(f.camera.K(1, 1));
+  const float cx = static_cast<float>(f.camera.K(0, 2)), cy = static_cast<float>(f.camera.K(1, 2));
+  const int w = f.idt.cols, h = f.idt.rows;
+  double sum = 0.0;
+  for (std::size_t i = 0; i < f.points.size(); ++i) {
+    const Eigen::Vector3f p = R * f.points[i] + t;
+    if (p.z() < 0.5f) continue;
+    // Bilinear lookup keeps the score continuous in T (a nearest-pixel lookup makes it a staircase).
+    const float u = fx * p.x() / p.z() + cx, v = fy * p.y() / p.z() + cy;
+    if (!(u >= 0.0f && v >= 0.0f && u < w - 1 && v < h - 1)) continue;
+    const int u0 = static_cast<int>(u), v0 = static_cast<int>(v);
+    const float a = u - u0, b = v - v0;
+    const float d = (1 - a) * (1 - b) * f.idt(v0, u0) + a * (1 - b) * f.idt(v0, u0 + 1) + (1 - a) * b * f.idt(v0 + 1, u0) +
+                    a * b * f.idt(v0 + 1, u0 + 1);
+    sum += f.weights[i] * d;
+  }
+  return sum / f.weight_sum;
+}
+
+double edgeScore(const std::vector<EdgeFrame>& frames, const Eigen::Isometry3d& T) {
+  double sum = 0.0;
+  int n = 0;
+  for (const auto& f : frames) {
+    const double s = edgeScore(f, T);
+    if (std::isfinite(s)) sum += s, ++n;
+  }
+  return n == 0 ? std::numeric_limits<double>::quiet_NaN() : sum / n;
+}
+
+double driftScore(const Frame& frame, const Eigen::Isometry3d& T_camera_lidar) {
+  if (!frame.hasImage() || !frame.hasScan() || !frame.camera.isValid()) return std::numeric_limits<double>::quiet_NaN();
+  Frame view = frame;  // shallow: cv::Mat shares pixels; the points are copied once
+  view.T_camera_lidar = T_camera_lidar;
+  return edgeScore(prepareEdgeFrame(view), T_camera_lidar);
+}
+
+}  // namespace semmap::calib

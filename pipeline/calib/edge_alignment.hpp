@@ -1,0 +1,80 @@
+#pragma once
+// Targetless calibration score: how well the scan's depth edges line up with the image's edges
+// (Levinson & Thrun, "Automatic Online Calibration of Cameras and Lasers", RSS 2013).
+//
+// Image side: an edge image E (per pixel the largest absolute grey-level difference to its eight
+// neighbours), normalised to [0,1] and spread by an inverse distance transform
+//     D(p) = α E(p) + (1 − α) max_q E(q) · γ^{d(p,q)},   d = chessboard distance [px],
+// so that a point near but not on an edge still scores, and the score is smooth in the
+// extrinsic. Laser side: points at depth discontinuities — within one scan line, a return whose
+// neighbour is farther by more than a threshold — weighted by the jump X = (Δr)^½ (only the near
+// side of a jump is an edge the camera sees). The score of an extrinsic T is the weighted mean
+// of D over those points projected with T; misaligned extrinsics score lower.
+//
+// Why edges rather than mutual information (Pandey et al. 2012): the score needs no intensity
+// calibration of the lidar, and depth discontinuities are where camera edges are most reliable.
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "pipeline/calib/scan_rings.hpp"
+#include "pipeline/camera.hpp"
+#include "pipeline/frame.hpp"
+
+namespace semmap::calib {
+
+struct EdgeAlignmentOptions {
+  /// Images are downscaled by this factor first (speed; the transform's reach is in these pixels).
+  double image_scale = 0.5;
+  /// Gaussian blur σ applied to the downscaled grey image before differencing [px]; 0 = none.
+  double blur_px = 0.7;
+  /// α and γ of the inverse distance transform (Levinson & Thrun use 1/3 and 0.98).
+  double idt_alpha = 1.0 / 3.0;
+  double idt_gamma = 0.98;
+  /// A return is a depth edge when a scan-line neighbour is farther by at least this [m].
+  double min_depth_jump_m = 0.5;
+  /// Points nearer or farther than this are not used [m].
+  double min_range_m = 2.0;
+  double max_range_m = 50.0;
+  /// At most this many edge points per frame (a deterministic subsample).
+  int max_edge_points = 4000;
+  /// Edge points are kept if they project inside the image grown by this fraction of its size
+  /// with the frame's own extrinsic: perturbed extrinsics must still see them.
+  double frustum_margin_fraction = 0.1;
+  ScanRingOptions rings;
+
+  bool isValid(std::string* why = nullptr) const;
+};
+
+/// One frame prepared for scoring: the spread edge image and the weighted depth-edge points.
+struct EdgeFrame {
+  cv::Mat1f idt;                           // D at the downscaled resolution
+  CameraModel camera;                      // scaled to idt's size
+  std::vector<Eigen::Vector3f> points;     // lidar frame [m]
+  std::vector<float> weights;              // X = (Δr)^½
+  double weight_sum = 0.0;
+};
+
+/// Precondition: frame has an image and a scan, and its camera is valid.
+EdgeFrame prepareEdgeFrame(const Frame& frame, const EdgeAlignmentOptions& options = {});
+
+/// Weighted mean of D over the frame's edge points projected with T_camera_lidar, in [0, 1];
+/// points leaving the image score 0. Thread-safe.
+double edgeScore(const EdgeFrame& frame, const Eigen::Isometry3d& T_camera_lidar);
+
+/// Mean of edgeScore over frames.
+double edgeScore(const std::vector<EdgeFrame>& frames, const Eigen::Isometry3d& T_camera_lidar);
+
+/// The drift score of one frame under an extrinsic, with default options: the edge-alignment
+/// score above, in [0, 1], higher is better aligned. Its absolute value depends on the scene;
+/// watch it over time (a drop means the sensors moved) or compare extrinsics on the same frames.
+/// Returns NaN when the frame lacks an image or scan or has no depth edges in view.
+double driftScore(const Frame& frame, const Eigen::Isometry3d& T_camera_lidar);
+
+/// The image half on its own (exposed for tests): E normalised to [0,1] and its transform D.
+cv::Mat1f edgeImage(const cv::Mat& image_bgr, double blur_px);
+cv::Mat1f inverseDistanceTransform(const cv::Mat1f& edges, double alpha, double gamma);
+
+}  // namespace semmap::calib

@@ -1,0 +1,30 @@
+#pragma once
+// Pictures of evaluation results as 8-bit BGR cv::Mat (the CLI writes them as PNG):
+// confusion matrices (Figs. 12, 14), ROC curves (Fig. 11), the ground-split error surface
+// (Fig. 10, right). Drawing only; no files.
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "pipeline/class_set.hpp"
+#include "pipeline/ground_split.hpp"
+#include "pipeline/metrics.hpp"
+
+namespace semmap {
+
+/// Heat map of a normalised confusion matrix (values in [0, 1]), rows = predicted class,
+/// columns = truth, each cell labelled with its value in percent.
+cv::Mat plotConfusionMatrix(const Eigen::MatrixXd& normalised, const std::vector<std::string>& row_names,
+                            const std::vector<std::string>& column_names, const std::string& title);
+
+/// Mean ROC curves (FPR on x, TPR on y) with the chance diagonal and a legend with AUC mean ±
+/// standard error. Curve colours come from `classes` where a name matches, grey otherwise.
+cv::Mat plotRocCurves(const std::vector<std::pair<std::string, RocCurve>>& curves, const ClassSet& classes,
+                      const std::string& title);
+
+/// p(error) over the threshold grid of a ground-split fit, with the chosen thresholds marked.
+cv::Mat plotGroundSplitError(const GroundSplitFit& fit);
+
+}  // namespace semmap

@@ -1,0 +1,307 @@
+// `semmap eval PATH --model M [--json] [--out DIR]`: the paper's evaluation (Sec. 7) on labelled
+// data. docs/eval.md documents the output and the JSON.
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "drivers/source.hpp"
+#include "drivers/source_flags.hpp"
+#include "pipeline/appearance.hpp"
+#include "pipeline/error.hpp"
+#include "pipeline/labeller.hpp"
+#include "pipeline/labeller_options.hpp"
+#include "pipeline/metrics.hpp"
+#include "pipeline/plots.hpp"
+#include "pipeline/segmentation.hpp"
+#include "pipeline/training.hpp"
+#include "pipeline/vote.hpp"
+#include "server/cli.hpp"
+
+namespace semmap {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double msSince(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
+
+Model loadModel(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(ErrorKind::kNotFound, path, "cannot open model file");
+  return Model::read(in, path);
+}
+
+/// One frame's scored points.
+struct ScoredFrame {
+  std::vector<ClassId> truth;
+  Eigen::MatrixXf posterior;
+  std::vector<ClassId> voted;
+  StageTimings timings;
+};
+
+/// Truth of each labelled point: the frame's point label, or the label of the pixel it projects to.
+std::vector<ClassId> truthOfScan(const Frame& frame, const LabelledScan& scan) {
+  std::vector<ClassId> truth(scan.size(), kIgnored);
+  for (std::size_t i = 0; i < scan.size(); ++i) {
+    const std::uint32_t row = scan.source_index[i];
+    if (!frame.point_labels.empty()) {
+      truth[i] = frame.point_labels.at(row);
+    } else if (!frame.pixel_labels.empty() && frame.hasImage()) {
+      const Eigen::Vector3d p = frame.T_camera_lidar * frame.points_lidar.row(row).head<3>().cast<double>().transpose();
+      Eigen::Vector2d uv;
+      if (!frame.camera.project(p, &uv)) continue;
+      const int u = static_cast<int>(std::lround(uv.x())), v = static_cast<int>(std::lround(uv.y()));
+      if (u >= 0 && v >= 0 && u < frame.pixel_labels.cols && v < frame.pixel_labels.rows)
+        truth[i] = ClassId(frame.pixel_labels.at<std::uint8_t>(v, u));
+    }
+  }
+  return truth;
+}
+
+ScoredFrame scoreScan(const Frame& frame, const Labeller& labeller) {
+  LabelledScan scan = labeller.label(frame);
+  return ScoredFrame{truthOfScan(frame, scan), std::move(scan.posterior), std::move(scan.class_id), std::move(scan.timings)};
+}
+
+/// Image without scan: sampled labelled pixels are the points (appearance evidence only), voted
+/// over the image segmentation like the Labeller votes laser points.
+ScoredFrame scoreImage(const Frame& frame, const Model& model, const LabellerOptions& o, const PixelSampleOptions& pixels,
+                       std::uint32_t seed) {
+  ScoredFrame s;
+  std::vector<Eigen::Vector2f> uv;
+  samplePixels(frame.pixel_labels, pixels, seed, &uv, &s.truth);
+  auto t = Clock::now();
+  FeatureMatrix full = FeatureMatrix::Zero(static_cast<Eigen::Index>(uv.size()), feature_col::kFullDims);
+  AppearanceOptions appearance = o.appearance;
+  appearance.compute_descriptor = model.features().needsDescriptor();
+  if (frame.camera.isValid() && frame.camera.K(0, 0) > 0) appearance.focal_px = frame.camera.K(0, 0);
+  computeAppearanceFeatures(frame.image_bgr, uv, {}, appearance, full);
+  s.timings.add("feature_extraction", msSince(t));
+  t = Clock::now();
+  const ImageSegmentation seg = segmentImage(frame.image_bgr, o.segmentation);
+  s.timings.add("image_segmentation", msSince(t));
+  t = Clock::now();
+  s.posterior = model.posteriors(full, Evidence::kAppearanceOnly, {}, o.classify);
+  s.timings.add("classification", msSince(t));
+  t = Clock::now();
+  std::vector<std::int32_t> segment(uv.size());
+  for (std::size_t i = 0; i < uv.size(); ++i) segment[i] = seg.segmentAt(uv[i]);
+  const std::vector<int> pointwise = argmaxRows(s.posterior);
+  s.voted.resize(uv.size());
+  if (o.vote) {
+    const SegmentVote vote = voteBySegment(s.posterior, segment, seg.num_segments);
+    for (std::size_t i = 0; i < uv.size(); ++i) {
+      const int w = segment[i] >= 0 ? vote.winner[static_cast<std::size_t>(segment[i])] : -1;
+      s.voted[i] = ClassId(static_cast<std::uint8_t>(w >= 0 ? w : pointwise[i]));
+    }
+  } else {
+    for (std::size_t i = 0; i < uv.size(); ++i) s.voted[i] = ClassId(static_cast<std::uint8_t>(pointwise[i]));
+  }
+  s.timings.add("vote", msSince(t));
+  return s;
+}
+
+nlohmann::json number(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+
+nlohmann::json scoresJson(const ViewReport& view) {
+  nlohmann::json j = nlohmann::json::object();
+  for (const auto& s : view.scores)
+    j[s.name] = {{"precision", number(s.precision)}, {"recall", number(s.recall)}, {"support", s.support}, {"predicted", s.predicted}};
+  return j;
+}
+
+nlohmann::json reportJson(const EvaluationReport& r, const std::string& source, const std::string& model_path, std::size_t skipped) {
+  nlohmann::json j;
+  j["source"] = source;
+  j["model"] = model_path;
+  j["frames"] = r.frames;
+  j["frames_without_labels"] = skipped;
+  j["points"] = r.points;
+  j["ground_error"] = number(r.ground_error);
+  j["classes"] = scoresJson(r.voted_leaves);
+  j["pointwise"] = scoresJson(r.pointwise_leaves);
+  j["meta"] = scoresJson(r.voted_meta);
+  j["pointwise_meta"] = scoresJson(r.pointwise_meta);
+  nlohmann::json roc = nlohmann::json::object();
+  for (const auto& [name, c] : r.roc)
+    roc[name] = {{"auc_mean", number(c.auc_mean)}, {"auc_stderr", number(c.auc_stderr)}, {"positives", c.positives}, {"negatives", c.negatives}};
+  j["roc"] = roc;
+  nlohmann::json timing = nlohmann::json::object();
+  for (const auto& t : r.timing) timing[t.stage] = {{"mean", t.mean_ms}, {"max", t.max_ms}};
+  j["timing_ms"] = timing;
+  return j;
+}
+
+std::string pct(double v) {
+  if (!std::isfinite(v)) return "    -";
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "%5.1f", 100.0 * v);
+  return buf;
+}
+
+void printScores(const ViewReport& pointwise, const ViewReport& voted, const std::string& title, std::ostream& out) {
+  out << "\n" << title << "\n";
+  out << "  class               support  point-wise P/R [%]   voted P/R [%]\n";
+  for (std::size_t i = 0; i < voted.scores.size(); ++i) {
+    const ClassScore& v = voted.scores[i];
+    const ClassScore* p = pointwise.find(v.name);
+    if (v.support == 0 && v.predicted == 0 && (!p || p->predicted == 0)) continue;
+    char line[160];
+    std::snprintf(line, sizeof line, "  %-18s %8.0f   %s / %s        %s / %s%s\n", v.name.c_str(), v.support,
+                  pct(p ? p->precision : NAN).c_str(), pct(p ? p->recall : NAN).c_str(), pct(v.precision).c_str(),
+                  pct(v.recall).c_str(), v.coarse ? "   (coarse ground truth)" : "");
+    out << line;
+  }
+}
+
+void printMatrix(const Eigen::MatrixXd& m, const ViewReport& view, const std::string& title, std::ostream& out) {
+  out << "\n" << title << " (rows predicted, columns truth, %)\n" << std::string(16, ' ');
+  for (const auto& c : view.truth_columns) out << std::setw(7) << c.substr(0, 6);
+  out << "\n";
+  for (Eigen::Index r = 0; r < m.rows(); ++r) {
+    out << "  " << std::left << std::setw(14) << view.classes[static_cast<std::size_t>(r)].substr(0, 14) << std::right;
+    for (Eigen::Index c = 0; c < m.cols(); ++c) out << std::setw(7) << pct(m(r, c));
+    out << "\n";
+  }
+}
+
+void printReport(const EvaluationReport& r, std::ostream& out) {
+  out << "frames " << r.frames << ", scored points " << static_cast<std::size_t>(r.points) << "\n";
+  out << "ground / non-ground misclassification: " << pct(r.ground_error) << " %\n";
+  printScores(r.pointwise_leaves, r.voted_leaves, "original classes (Table 6)", out);
+  printScores(r.pointwise_meta, r.voted_meta, "meta classes (Table 7)", out);
+  printMatrix(r.voted_leaves.byRows(), r.voted_leaves, "voted confusion, rows normalised = precision (Fig. 12 left)", out);
+  printMatrix(r.voted_leaves.byColumns(), r.voted_leaves, "voted confusion, columns normalised = recall (Fig. 12 right)", out);
+  out << "\nROC, five-fold threshold averaging (Table 5)\n  class               AUC mean   std. error   positives\n";
+  for (const auto& [name, c] : r.roc) {
+    char line[128];
+    std::snprintf(line, sizeof line, "  %-18s  %8.4f   +- %.4f   %9zu\n", name.c_str(), c.auc_mean, c.auc_stderr, c.positives);
+    out << line;
+  }
+  out << "\ntiming per frame (Table 8)\n  stage                 mean [ms]   max [ms]\n";
+  for (const auto& t : r.timing) {
+    char line[128];
+    std::snprintf(line, sizeof line, "  %-20s %10.1f %10.1f\n", t.stage.c_str(), t.mean_ms, t.max_ms);
+    out << line;
+  }
+}
+
+void writePng(const std::filesystem::path& path, const cv::Mat& img) {
+  if (!cv::imwrite(path.string(), img)) throw Error(ErrorKind::kIo, path.string(), "cannot write PNG");
+}
+
+void writeOutputs(const std::filesystem::path& dir, const EvaluationReport& r, const nlohmann::json& j, const ClassSet& classes) {
+  std::filesystem::create_directories(dir);
+  struct View {
+    const char* name;
+    const ViewReport* view;
+  };
+  for (const View& v : {View{"voted_classes", &r.voted_leaves}, View{"pointwise_classes", &r.pointwise_leaves},
+                        View{"voted_meta", &r.voted_meta}, View{"pointwise_meta", &r.pointwise_meta}}) {
+    writePng(dir / (std::string("confusion_") + v.name + "_precision.png"),
+             plotConfusionMatrix(v.view->byRows(), v.view->classes, v.view->truth_columns, std::string(v.name) + ": rows normalised (precision)"));
+    writePng(dir / (std::string("confusion_") + v.name + "_recall.png"),
+             plotConfusionMatrix(v.view->byColumns(), v.view->classes, v.view->truth_columns, std::string(v.name) + ": columns normalised (recall)"));
+  }
+  writePng(dir / "roc.png", plotRocCurves(r.roc, classes, "ROC (five-fold threshold averaging)"));
+  std::ofstream csv(dir / "roc.csv");
+  csv << "class,threshold,fpr,tpr,tpr_stderr,auc_mean,auc_stderr\n";
+  for (const auto& [name, c] : r.roc)
+    for (std::size_t i = 0; i < c.fpr.size(); ++i)
+      csv << name << ',' << c.thresholds[i] << ',' << c.fpr[i] << ',' << c.tpr[i] << ',' << c.tpr_stderr[i] << ',' << c.auc_mean << ','
+          << c.auc_stderr << '\n';
+  std::ofstream timing(dir / "timing.csv");
+  timing << "stage,mean_ms,max_ms,frames\n";
+  for (const auto& t : r.timing) timing << t.stage << ',' << t.mean_ms << ',' << t.max_ms << ',' << t.frames << '\n';
+  std::ofstream(dir / "report.json") << j.dump(2) << '\n';
+  if (!csv || !timing) throw Error(ErrorKind::kIo, dir.string(), "cannot write the CSV files");
+}
+
+int runEval(const std::vector<std::string>& args) {
+  cli::ArgParser p("semmap eval", "Evaluate a model on labelled data: the paper's Tables 5-8 and Figs. 11, 12, 14.");
+  p.positional("PATH", "labelled dataset, log or sim: URI; PATH@A:B,C:D evaluates only those frames (0-based, half-open)")
+      .option("--model", "FILE", "model file (.smm)", std::string("models/default.smm"))
+      .flag("--json", "print one JSON object instead of tables (docs/eval.md)")
+      .option("--out", "DIR", "also write confusion PNGs, roc.csv/png, timing.csv and report.json here")
+      .option("--kernel", "fast|exact", "SVM evaluation: reduced-set fast kernel or every support vector", std::string("fast"))
+      .option("--per-segment", "N", "classify at most N points per image segment, the vote labels the rest (0 = every point)",
+              std::string("0"))
+      .flag("--no-vote", "point-wise labels only (voted = point-wise)")
+      .option("--pixel-stride", "PX", "grid spacing of the scored pixels of label images without scans", std::string("4"))
+      .option("--seed", "S", "seed of pixel sampling and ROC folds", std::string("1"));
+  addSourceFlags(p);
+  p.epilog("Ground truth naming an inner node (SemanticKITTI 'building' = wall) counts a prediction correct\n"
+           "when the node covers it. Sources without images: voted = point-wise. Label images without scans:\n"
+           "the sampled labelled pixels are the points.");
+  if (!p.parse(args)) return 0;
+  const std::string kernel = p.get("--kernel");
+  if (kernel != "fast" && kernel != "exact") throw cli::UsageError("--kernel must be fast or exact");
+  const long long per_segment = p.getInt("--per-segment");
+  const long long stride = p.getInt("--pixel-stride");
+  if (per_segment < 0 || stride < 1) throw cli::UsageError("--per-segment must be >= 0 and --pixel-stride >= 1");
+  const std::uint32_t seed = static_cast<std::uint32_t>(p.getInt("--seed"));
+
+  const std::string model_path = p.get("--model");
+  auto model = std::make_shared<const Model>(loadModel(model_path));
+  LabellerOptions options;
+  options.classify.kernel = kernel == "exact" ? ClassifyOptions::Kernel::kExact : ClassifyOptions::Kernel::kFast;
+  options.max_classified_per_segment = static_cast<int>(per_segment);
+  options.vote = !p.has("--no-vote");
+  const Labeller labeller(model, options);
+  PixelSampleOptions pixels;
+  pixels.stride_px = static_cast<int>(stride);
+  pixels.boundary_margin_px = 0;  // score every labelled pixel on the grid, boundaries included
+  pixels.max_per_label = 1 << 30;
+
+  const DataSelection selection = DataSelection::parse(p.get("PATH"));
+  const auto source = openSource(selection.path, sourceOptionsFromFlags(p));
+  const auto frames = selection.frames(source->size());
+  EvaluationOptions eval_options;
+  eval_options.seed = seed;
+  Evaluation evaluation(model->classes(), eval_options);
+  std::size_t skipped = 0;
+  {
+    cli::Progress progress("evaluating " + source->info().format, frames.size());
+    for (std::size_t f : frames) {
+      const Frame frame = source->frame(f);
+      const bool labelled = !frame.point_labels.empty() || !frame.pixel_labels.empty();
+      if (!labelled) {
+        ++skipped;
+      } else if (frame.hasScan()) {
+        const ScoredFrame s = scoreScan(frame, labeller);
+        evaluation.addFrame(s.truth, s.posterior, s.voted, s.timings);
+      } else if (frame.hasImage()) {
+        const ScoredFrame s = scoreImage(frame, *model, options, pixels, seed + static_cast<std::uint32_t>(f));
+        evaluation.addFrame(s.truth, s.posterior, s.voted, s.timings);
+      } else {
+        ++skipped;
+      }
+      progress.tick();
+    }
+    progress.finish();
+  }
+  const EvaluationReport report = evaluation.report();
+  const nlohmann::json j = reportJson(report, p.get("PATH"), model_path, skipped);
+  if (p.has("--json")) {
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::cout << "model " << model_path << " on " << p.get("PATH") << " (" << source->info().format << ", kernel " << kernel << ")\n";
+    if (skipped) std::cout << skipped << " frames without labels were skipped\n";
+    printReport(report, std::cout);
+  }
+  if (auto out = p.maybe("--out")) writeOutputs(*out, report, j, model->classes());
+  return 0;
+}
+
+const cli::Registrar kRegisterEval{{"eval", "Evaluate a model on labelled data (precision/recall, confusion, ROC, timing)", runEval}};
+
+}  // namespace
+}  // namespace semmap

@@ -1,0 +1,310 @@
+#include "api/server.hpp"
+
+#include <gtest/gtest.h>
+#include <httplib.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "api/base64.hpp"
+#include "pipeline/error.hpp"
+#include "tests/api/map_fixture.hpp"
+#include "tests/api/raw_client.hpp"
+#include "tests/common/test_data.hpp"
+
+namespace semmap::api {
+namespace {
+
+using namespace std::chrono_literals;
+using nlohmann::json;
+
+/// The real map, except that nearest() fails the way we tell it to.
+class FaultyMap : public SemanticMap {
+ public:
+  explicit FaultyMap(SemanticMap& inner) : inner_(inner) {}
+  enum class Fault { kNone, kStdException, kCorruptTile, kBadArgument } fault = Fault::kNone;
+
+  std::vector<VoxelHit> nearest(const NearestQuery& q) const override {
+    switch (fault) {
+      case Fault::kStdException: throw std::runtime_error("SECRET-/var/lib/semmap/tile_7.blob");
+      case Fault::kCorruptTile: throw Error(ErrorKind::kCorrupt, "/var/lib/semmap/SECRET.db", "tile 7 truncated");
+      case Fault::kBadArgument: throw Error(ErrorKind::kInvalidArgument, "k", "store says no");
+      case Fault::kNone: break;
+    }
+    return inner_.nearest(q);
+  }
+  std::int64_t beginRun(const std::string& s, const std::string& m) override { return inner_.beginRun(s, m); }
+  bool integrate(std::int64_t r, const LabelledScan& s, const Pose& p, const IntegrateOptions& o) override {
+    return inner_.integrate(r, s, p, o);
+  }
+  void removeRun(std::int64_t r) override { inner_.removeRun(r); }
+  void flush() override { inner_.flush(); }
+  MapInfo info() const override { return inner_.info(); }
+  bool hasFrame(std::int64_t r, std::int64_t s) const override { return inner_.hasFrame(r, s); }
+  std::string integrityCheck() const override { return inner_.integrityCheck(); }
+  const ClassSet& classes() const override { return inner_.classes(); }
+  std::vector<VoxelHit> box(const BoxQuery& q) const override { return inner_.box(q); }
+  PlaceDescription describe(const Eigen::Vector3d& a, double r) const override { return inner_.describe(a, r); }
+  PlaceDescription describe(const Eigen::Vector3d& a, double r, const DescribeOptions& o) const override {
+    return inner_.describe(a, r, o);
+  }
+  std::optional<VoxelHit> voxelAt(const Eigen::Vector3d& e) const override { return inner_.voxelAt(e); }
+  void forEachVoxel(const Eigen::AlignedBox3d& b, const std::function<void(const MapVoxel&)>& v) const override {
+    inner_.forEachVoxel(b, v);
+  }
+  Costmap costmap(const CostmapRequest& r) const override { return inner_.costmap(r); }
+  Eigen::Vector3d toEnu(const GeoPoint& p) const override { return inner_.toEnu(p); }
+  GeoPoint toWgs84(const Eigen::Vector3d& e) const override { return inner_.toWgs84(e); }
+
+ private:
+  SemanticMap& inner_;
+};
+
+/// Accepts every frame.
+class CountingSink : public FrameSink {
+ public:
+  SubmitResult submit(Frame, const std::string&) override {
+    std::string id = "h";
+    id += std::to_string(++count);
+    return {true, id, "", false};
+  }
+  std::optional<FrameStatus> status(const std::string&) const override { return std::nullopt; }
+  std::atomic<int> count{0};
+};
+
+struct Served {
+  explicit Served(SemanticMap& map, ApiOptions options, FrameSink* sink)
+      : server(map, metrics, sink, std::move(options), [this](const std::string& line) {
+          std::lock_guard lock(log_mutex);
+          log.push_back(line);
+        }) {
+    port = server.bind();
+    thread = std::thread([this] { server.run(); });
+  }
+  ~Served() {
+    server.stop();
+    thread.join();
+  }
+  httplib::Client client() const {
+    httplib::Client c("127.0.0.1", port);
+    c.set_read_timeout(5, 0);
+    return c;
+  }
+  std::string logText() {
+    std::lock_guard lock(log_mutex);
+    std::string all;
+    for (const auto& l : log) all += l + "\n";
+    return all;
+  }
+  Metrics metrics;
+  ApiServer server;
+  int port = 0;
+  std::thread thread;
+  std::mutex log_mutex;
+  std::vector<std::string> log;
+};
+
+class ServerTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() { fixture_ = new test::TestMap(test::makeTestMap("server")); }
+  static void TearDownTestSuite() {
+    delete fixture_;
+    fixture_ = nullptr;
+  }
+  static ApiOptions options() {
+    ApiOptions o;
+    o.port = 0;
+    o.access.write_token = "w-token-123";
+    o.connection.threads = 8;
+    return o;
+  }
+  static test::TestMap* fixture_;
+  FaultyMap map_{*fixture_->map};
+  CountingSink sink_;
+};
+test::TestMap* ServerTest::fixture_ = nullptr;
+
+std::string frameBody() {
+  std::string scan(16, '\0');
+  const float p[4] = {5, 0, 0, 0.5f};
+  std::memcpy(scan.data(), p, 16);
+  return json{{"stamp_ns", 5},
+              {"pose", {{"T_world_lidar", {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1}}}},
+              {"scan", {{"data", base64Encode(scan)}}}}
+      .dump();
+}
+
+TEST_F(ServerTest, AnswersQueriesAsJson) {
+  Served s(map_, options(), &sink_);
+  auto c = s.client();
+  auto r = c.Get("/v1/nearest?class=pavement&x=0&y=0&k=2");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 200);
+  EXPECT_EQ(r->get_header_value("Content-Type"), "application/json");
+  EXPECT_EQ(r->get_header_value("X-Content-Type-Options"), "nosniff");
+  EXPECT_EQ(json::parse(r->body)["results"].size(), 2u);
+  for (const char* path : {"/v1/health", "/v1/map", "/v1/classes", "/v1/describe?x=5&y=0&radius_m=3",
+                           "/v1/voxels?bbox=0,0,5,5&limit=5", "/v1/costmap?bbox=0,-5,14,5&costs=tarmac:254&format=png"}) {
+    auto rr = c.Get(path);
+    ASSERT_TRUE(rr) << path;
+    EXPECT_EQ(rr->status, 200) << path << " " << rr->body;
+  }
+  auto head = c.Head("/v1/health");
+  ASSERT_TRUE(head);
+  EXPECT_EQ(head->status, 200);
+  EXPECT_TRUE(head->body.empty());
+}
+
+TEST_F(ServerTest, ClientErrorsAreJsonNamingTheField) {
+  Served s(map_, options(), &sink_);
+  auto c = s.client();
+  auto r = c.Get("/v1/nearest?class=lava&x=0&y=0");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 400);
+  const json e = json::parse(r->body)["error"];
+  EXPECT_EQ(e["field"], "class");
+  EXPECT_NE(e["message"].get<std::string>().find("pavement"), std::string::npos);
+  auto missing = c.Get("/v1/no-such-thing");
+  ASSERT_TRUE(missing);
+  EXPECT_EQ(missing->status, 404);
+  EXPECT_EQ(json::parse(missing->body)["error"]["code"], "not_found");
+  auto bad_id = c.Get("/v1/frames/../../etc/passwd");
+  ASSERT_TRUE(bad_id);
+  EXPECT_EQ(bad_id->status, 404);
+}
+
+TEST_F(ServerTest, ServerFaultsAre500WithoutInternals) {
+  Served s(map_, options(), &sink_);
+  auto c = s.client();
+  for (auto fault : {FaultyMap::Fault::kStdException, FaultyMap::Fault::kCorruptTile}) {
+    map_.fault = fault;
+    auto r = c.Get("/v1/nearest?class=pavement&x=0&y=0");
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 500);
+    EXPECT_EQ(r->body.find("SECRET"), std::string::npos) << r->body;
+    for (const auto& [name, value] : r->headers) {
+      EXPECT_EQ(value.find("SECRET"), std::string::npos) << name;
+      EXPECT_NE(name, "EXCEPTION_WHAT");  // CVE-2026-28434
+    }
+  }
+  EXPECT_NE(s.logText().find("SECRET"), std::string::npos) << "the detail belongs in the server log";
+  map_.fault = FaultyMap::Fault::kBadArgument;
+  auto r = c.Get("/v1/nearest?class=pavement&x=0&y=0");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 400);
+  map_.fault = FaultyMap::Fault::kNone;
+  EXPECT_EQ(c.Get("/v1/nearest?class=pavement&x=0&y=0")->status, 200);
+}
+
+TEST_F(ServerTest, UploadsNeedTheWriteToken) {
+  Served s(map_, options(), &sink_);
+  auto c = s.client();
+  auto none = c.Post("/v1/frames", frameBody(), "application/json");
+  ASSERT_TRUE(none);
+  EXPECT_EQ(none->status, 401);
+  EXPECT_EQ(none->get_header_value("WWW-Authenticate"), "Bearer realm=\"semmap\"");
+  auto wrong = c.Post("/v1/frames", {{"Authorization", "Bearer w-token-124"}}, frameBody(), "application/json");
+  ASSERT_TRUE(wrong);
+  EXPECT_EQ(wrong->status, 401);
+  auto right = c.Post("/v1/frames", {{"Authorization", "Bearer w-token-123"}}, frameBody(), "application/json");
+  ASSERT_TRUE(right);
+  EXPECT_EQ(right->status, 202) << right->body;
+  EXPECT_EQ(right->get_header_value("Location"), "/v1/frames/h1");
+  EXPECT_EQ(sink_.count.load(), 1);
+}
+
+TEST_F(ServerTest, UnauthenticatedUploadIsRefusedBeforeItsBodyIsRead) {
+  Served s(map_, options(), &sink_);
+  test::RawConnection raw(s.port);
+  raw.send("POST /v1/frames HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: 50000000\r\n\r\n");
+  const auto t0 = std::chrono::steady_clock::now();
+  EXPECT_EQ(test::statusOf(raw.receive(3s, "\r\n\r\n")), 401);
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, 1s);
+  EXPECT_TRUE(raw.closedByPeer(2s));
+}
+
+TEST_F(ServerTest, UploadsAreForbiddenWithoutAConfiguredToken) {
+  ApiOptions o = options();
+  o.access.write_token.clear();
+  Served s(map_, o, &sink_);
+  auto r = s.client().Post("/v1/frames", {{"Authorization", "Bearer anything"}}, frameBody(), "application/json");
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->status, 403);
+}
+
+TEST_F(ServerTest, ClosedReadsNeedAToken) {
+  ApiOptions o = options();
+  o.access.reads_open = false;
+  o.access.read_token = "r-token";
+  Served s(map_, o, &sink_);
+  auto c = s.client();
+  EXPECT_EQ(c.Get("/v1/nearest?class=pavement&x=0&y=0")->status, 401);
+  EXPECT_EQ(c.Get("/metrics")->status, 401);
+  EXPECT_EQ(c.Get("/v1/nearest?class=pavement&x=0&y=0", {{"Authorization", "Bearer r-token"}})->status, 200);
+  EXPECT_EQ(c.Get("/v1/map", {{"Authorization", "Bearer w-token-123"}})->status, 200);
+  EXPECT_EQ(c.Get("/v1/health")->status, 200);
+}
+
+TEST_F(ServerTest, MetricsCountRequestsByRouteAndStatus) {
+  Served s(map_, options(), &sink_);
+  auto c = s.client();
+  for (int i = 0; i < 3; ++i) c.Get("/v1/nearest?class=pavement&x=0&y=0");
+  c.Get("/v1/nearest?class=lava&x=0&y=0");
+  test::RawConnection raw(s.port);
+  raw.send("GET / HTTP/1.1\r\nREMOTE_ADDR: 1.2.3.4\r\n\r\n");
+  raw.receive(2s, "\r\n\r\n");
+  const std::string text = c.Get("/metrics")->body;
+  EXPECT_NE(text.find("semmap_http_requests_total{route=\"/v1/nearest\",status=\"200\"} 3\n"), std::string::npos) << text;
+  EXPECT_NE(text.find("semmap_http_requests_total{route=\"/v1/nearest\",status=\"400\"} 1\n"), std::string::npos);
+  EXPECT_NE(text.find("semmap_http_rejected_total{reason=\"reserved_header\"} 1\n"), std::string::npos);
+  EXPECT_NE(text.find("semmap_http_request_duration_seconds_bucket{route=\"/v1/nearest\",le=\"+Inf\"} 4\n"),
+            std::string::npos);
+}
+
+TEST_F(ServerTest, ServesTheViewerWithAContentSecurityPolicy) {
+  const std::string dir = test::tempDir("web");
+  std::ofstream(dir + "/index.html") << "<!doctype html><title>semmap</title>";
+  std::ofstream(dir + "/viewer.js") << "console.log(1);";
+  ApiOptions o = options();
+  o.web_dir = dir;
+  Served s(map_, o, &sink_);
+  auto c = s.client();
+  auto index = c.Get("/");
+  ASSERT_TRUE(index);
+  EXPECT_EQ(index->status, 200);
+  EXPECT_NE(index->body.find("semmap"), std::string::npos);
+  EXPECT_NE(index->get_header_value("Content-Security-Policy").find("default-src 'self'"), std::string::npos);
+  EXPECT_EQ(c.Get("/web/viewer.js")->status, 200);
+  EXPECT_EQ(c.Get("/web/viewer.css")->status, 404);  // not in the folder
+  EXPECT_EQ(c.Get("/web/..%2f..%2fetc%2fpasswd")->status, 404);
+}
+
+TEST_F(ServerTest, HttplibDefaultsProfileStillRefusesWhatPreRoutingCanSee) {
+  ApiOptions o = options();
+  o.profile = HttpProfile::kHttplibDefaults;
+  Served s(map_, o, &sink_);
+  EXPECT_EQ(test::simpleGet(s.port, "/v1/health"), 200);
+  test::RawConnection chunked(s.port);
+  chunked.send("POST /v1/frames HTTP/1.1\r\nHost: x\r\nTransfer-Encoding: chunked\r\n\r\n5\r\nhello\r\n0\r\n\r\n");
+  EXPECT_EQ(test::statusOf(chunked.receive(3s, "\r\n\r\n")), 501);
+  test::RawConnection spoof(s.port);
+  spoof.send("GET /v1/health HTTP/1.1\r\nHost: x\r\nREMOTE_ADDR: 10.0.0.1\r\n\r\n");
+  EXPECT_EQ(test::statusOf(spoof.receive(3s, "\r\n\r\n")), 400);
+}
+
+TEST(ApiOptions, ValidatesItself) {
+  std::string why;
+  ApiOptions o;
+  EXPECT_TRUE(o.isValid(&why));
+  o.access.reads_open = false;
+  EXPECT_FALSE(o.isValid(&why));
+  EXPECT_NE(why.find("token"), std::string::npos);
+  o = ApiOptions{};
+  o.port = 70000;
+  EXPECT_FALSE(o.isValid(&why));
+}
+
+}  // namespace
+}  // namespace semmap::api

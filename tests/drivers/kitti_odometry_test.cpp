@@ -1,0 +1,175 @@
+#include "drivers/kitti_odometry.hpp"
+
+#include <gtest/gtest.h>
+
+#include <map>
+
+#include "drivers/dataset_files.hpp"
+#include "drivers/kitti_calib.hpp"
+#include "drivers/kitti_scan.hpp"
+#include "tests/common/test_data.hpp"
+#include "tests/drivers/fixture_files.hpp"
+
+namespace semmap {
+namespace {
+namespace fs = std::filesystem;
+using test::expectError;
+
+ClassId id(const char* name) { return ClassSet::defaultSet().find(name).value(); }
+
+TEST(KittiOdometry, TaxonomyMappingFollowsDesign) {
+  for (const std::uint32_t s : {40u, 44u, 60u}) EXPECT_EQ(semanticKittiClass(s), id("tarmac")) << s;
+  EXPECT_EQ(semanticKittiClass(48), id("pavement"));
+  EXPECT_EQ(semanticKittiClass(72), id("grass"));
+  for (const std::uint32_t s : {50u, 52u}) EXPECT_EQ(semanticKittiClass(s), id("wall")) << s;
+  EXPECT_FALSE(ClassSet::defaultSet().info(id("wall")).is_leaf);  // building's material is unknown
+  for (const std::uint32_t s : {70u, 71u}) EXPECT_EQ(semanticKittiClass(s), id("foliage")) << s;
+  for (const std::uint32_t s : {10u, 13u, 15u, 16u, 18u, 20u, 252u, 256u, 257u, 258u, 259u})
+    EXPECT_EQ(semanticKittiClass(s), id("vehicle")) << s;
+  for (const std::uint32_t s : {0u, 1u, 99u, 11u, 30u, 31u, 32u, 49u, 51u, 80u, 81u, 253u, 254u, 255u, 12345u})
+    EXPECT_EQ(semanticKittiClass(s), kIgnored) << s;
+}
+
+TEST(KittiOdometry, TinySequence) {
+  const auto source = openKittiOdometry(test::fixture("semantic-kitti"), {});
+  const SourceInfo& info = source->info();
+  EXPECT_EQ(info.format, "semantic-kitti");
+  ASSERT_EQ(info.frames, 2u);
+  EXPECT_TRUE(info.has_scans && info.has_point_labels && info.has_poses);
+  EXPECT_FALSE(info.has_images);
+  EXPECT_EQ(info.pose_source, "poses.txt");
+  EXPECT_FALSE(info.geo_origin);
+
+  const fs::path seq = test::fixture("semantic-kitti/sequences/00");
+  const Frame f0 = source->frame(0), f1 = source->frame(1);
+  ASSERT_EQ(f0.point_labels.size(), static_cast<std::size_t>(f0.points_lidar.rows()));
+  EXPECT_TRUE(f1.point_labels.empty());  // frame 1 has no label file
+  const auto raw = readSemanticKittiLabels(seq / "labels/000000.label", f0.point_labels.size());
+  std::size_t labelled = 0;
+  for (std::size_t i = 0; i < raw.size(); ++i) {
+    EXPECT_EQ(f0.point_labels[i], semanticKittiClass(raw[i] & 0xFFFFu));
+    labelled += f0.point_labels[i].isIgnored() ? 0 : 1;
+  }
+  EXPECT_GT(labelled, raw.size() / 2);
+  EXPECT_NEAR(static_cast<double>(f1.stamp_ns) * 1e-9, parseNumbers(readTextLines(seq / "times.txt")[1], "t")[0], 1e-9);
+
+  // Lidar pose = inv(Tr) · P · Tr.
+  const Eigen::Isometry3d Tr = KittiCalibFile::read(seq / "calib.txt").rigid3x4("Tr");
+  const auto camera_poses = readOdometryPoses(seq / "poses.txt");
+  ASSERT_TRUE(f1.pose);
+  EXPECT_TRUE(f1.pose->T_world_lidar.isApprox(Tr.inverse() * camera_poses[1] * Tr, 1e-12));
+  EXPECT_TRUE((lidarPoseFromCameraPose(camera_poses[1], Tr) * Tr.inverse()).isApprox(Tr.inverse() * camera_poses[1], 1e-12));
+}
+
+TEST(KittiOdometry, CameraFoldsP2TranslationIntoTheExtrinsic) {
+  const fs::path seq = test::fixture("semantic-kitti/sequences/00");
+  const Frame f = openKittiOdometry(seq, {})->frame(0);
+  const KittiCalibFile calib = KittiCalibFile::read(seq / "calib.txt");
+  const Eigen::Matrix<double, 3, 4> P2 = calib.matrix3x4("P2");
+  Eigen::Matrix4d Tr = Eigen::Matrix4d::Identity();
+  Tr.topRows<3>() = calib.matrix3x4("Tr");
+  for (Eigen::Index i = 0; i < f.points_lidar.rows(); ++i) {
+    const Eigen::Vector3d X = f.points_lidar.row(i).head<3>().cast<double>().transpose();
+    const Eigen::Vector3d ours = f.camera.K * (f.T_camera_lidar * X);
+    const Eigen::Vector3d devkit = P2 * Tr * X.homogeneous();
+    EXPECT_LT((ours - devkit).norm(), 1e-9 * (1.0 + devkit.norm()));
+  }
+}
+
+TEST(KittiOdometry, MalformedSequences) {
+  {
+    const fs::path root = test::copyFixture("semantic-kitti", "odo-label-count");
+    const fs::path label = root / "sequences/00/labels/000000.label";
+    test::truncateTo(label, fs::file_size(label) - 8);
+    const auto source = openKittiOdometry(root, {});
+    expectError([&] { source->frame(0); }, ErrorKind::kCorrupt, "but its scan has");
+  }
+  {
+    const fs::path root = test::copyFixture("semantic-kitti", "odo-stray-label");
+    fs::copy_file(root / "sequences/00/labels/000000.label", root / "sequences/00/labels/000007.label");
+    expectError([&] { openKittiOdometry(root, {}); }, ErrorKind::kCorrupt, "000007.label");
+  }
+  {
+    const fs::path root = test::copyFixture("semantic-kitti", "odo-short-poses");
+    test::writeText(root / "sequences/00/poses.txt", readTextLines(root / "sequences/00/poses.txt")[0] + "\n");
+    expectError([&] { openKittiOdometry(root, {}); }, ErrorKind::kCorrupt, "has 1 lines but the sequence has frame 000001");
+  }
+  {
+    const fs::path root = test::copyFixture("semantic-kitti", "odo-bad-pose");
+    test::writeText(root / "sequences/00/poses.txt", "1 0 0 0 0 1 0 0 0 0 1\n1 0 0 0 0 1 0 0 0 0 1 0\n");
+    expectError([&] { openKittiOdometry(root, {}); }, ErrorKind::kCorrupt, "poses.txt:1");
+  }
+  {
+    const fs::path root = test::copyFixture("semantic-kitti", "odo-no-tr");
+    std::string text;
+    for (const auto& l : readTextLines(root / "sequences/00/calib.txt"))
+      if (l.rfind("Tr:", 0) != 0) text += l + "\n";
+    test::writeText(root / "sequences/00/calib.txt", text);
+    expectError([&] { openKittiOdometry(root, {}); }, ErrorKind::kCorrupt, "missing calibration key 'Tr'");
+  }
+  {
+    const fs::path root = test::copyFixture("semantic-kitti", "odo-two-seqs");
+    fs::copy(root / "sequences/00", root / "sequences/01", fs::copy_options::recursive);
+    expectError([&] { openKittiOdometry(root, {}); }, ErrorKind::kUnsupported, "several sequences");
+    EXPECT_EQ(openKittiOdometry(root / "sequences/01", {})->size(), 2u);
+  }
+}
+
+TEST(KittiOdometry, RealFrame0LabelCountsMatchSourceMd) {
+  SEMMAP_SHARED_OR_SKIP(seq, "semantic-kitti/sequences/00");
+  const PointMatrix points = readVelodyneScan(seq + "/velodyne/000000.bin");
+  ASSERT_EQ(points.rows(), 124668);  // SOURCE.md
+  std::map<std::uint32_t, std::size_t> counts;
+  for (const std::uint32_t label : readSemanticKittiLabels(seq + "/labels/000000.label", 124668)) ++counts[label & 0xFFFFu];
+  // "Label ids present in frame 000000 (points)" of SOURCE.md.
+  const std::map<std::uint32_t, std::size_t> expected = {
+      {0, 2184},   {1, 4},      {10, 4234},  {40, 34228}, {44, 3268},  {48, 26360}, {50, 18268}, {51, 370}, {52, 1471},
+      {60, 1053},  {70, 27123}, {71, 1192},  {72, 2964},  {80, 532},   {81, 102},   {99, 1227},  {255, 88}};
+  EXPECT_EQ(counts, expected);
+
+  const Frame f = openKittiOdometry(seq, {})->frame(0);
+  std::map<ClassId, std::size_t> ours;
+  for (const ClassId c : f.point_labels) ++ours[c];
+  EXPECT_EQ(ours[id("tarmac")], 34228u + 3268u + 1053u);
+  EXPECT_EQ(ours[id("pavement")], 26360u);
+  EXPECT_EQ(ours[id("wall")], 18268u + 1471u);
+  EXPECT_EQ(ours[id("foliage")], 27123u + 1192u);
+  EXPECT_EQ(ours[id("grass")], 2964u);
+  EXPECT_EQ(ours[id("vehicle")], 4234u);
+  EXPECT_EQ(ours[kIgnored], 2184u + 4u + 370u + 532u + 102u + 1227u + 88u);
+}
+
+TEST(KittiOdometry, RealSequenceWithSparseLabels) {
+  SEMMAP_SHARED_OR_SKIP(root, "semantic-kitti");
+  const auto source = openKittiOdometry(root, {});
+  ASSERT_EQ(source->size(), 6u);
+  EXPECT_TRUE(source->info().has_point_labels);
+  EXPECT_FALSE(source->frame(2).point_labels.empty());
+  EXPECT_TRUE(source->frame(3).point_labels.empty());  // SOURCE.md: 000003–000005 have no labels
+  EXPECT_TRUE(source->pose(0)->T_world_lidar.isApprox(Eigen::Isometry3d::Identity(), 1e-6));
+}
+
+TEST(KittiOdometry, GeoreferencedWithTheRawDriveOxts) {
+  SEMMAP_SHARED_OR_SKIP(root, "semantic-kitti");
+  SEMMAP_SHARED_OR_SKIP(oxts, "kitti-raw/2011_10_03/2011_10_03_drive_0027_sync/oxts");
+  SEMMAP_SHARED_OR_SKIP(day0926, "kitti-raw/2011_09_26");
+  OpenOptions options;
+  options.oxts_dir = oxts;
+  // 2011_10_03 ships no calib_imu_to_velo.txt; its IMU→Velodyne equals 2011_09_26's (SOURCE.md).
+  expectError([&] { openKittiOdometry(root, options); }, ErrorKind::kNotFound, "calib_imu_to_velo.txt");
+  options.calib_dir = day0926;
+  const auto geo = openKittiOdometry(root, options);
+  const auto local = openKittiOdometry(root, {});
+  EXPECT_EQ(geo->info().pose_source, "oxts");
+  ASSERT_TRUE(geo->info().geo_origin);
+  // The two trajectories have the same step lengths (both are the car's GPS/INS motion).
+  for (std::size_t i = 1; i < geo->size(); ++i) {
+    const double step_geo = (geo->pose(i)->T_world_lidar.translation() - geo->pose(i - 1)->T_world_lidar.translation()).norm();
+    const double step_local =
+        (local->pose(i)->T_world_lidar.translation() - local->pose(i - 1)->T_world_lidar.translation()).norm();
+    EXPECT_NEAR(step_geo, step_local, 0.05) << "step " << i;
+  }
+}
+
+}  // namespace
+}  // namespace semmap

@@ -1,0 +1,186 @@
+#include "drivers/log_format.hpp"
+
+#include <gtest/gtest.h>
+
+#include <thread>
+
+#include "tests/common/test_data.hpp"
+#include "tests/drivers/fixture_files.hpp"
+#include "tests/drivers/frame_equality.hpp"
+
+namespace semmap {
+namespace {
+namespace fs = std::filesystem;
+using test::expectError;
+
+fs::path record(const FrameSource& source, const std::string& tag) {
+  const fs::path log = fs::path(test::tempDir(tag)) / "rec.semlog";
+  LogWriter writer(log, source.info());
+  for (std::size_t i = 0; i < source.size(); ++i) writer.append(source.frame(i));
+  writer.close();
+  return log;
+}
+
+void expectReplayIdentical(const std::string& fixture_path, const std::string& tag) {
+  const auto source = openSource(test::fixture(fixture_path));
+  const fs::path log = record(*source, tag);
+  const auto replay = openSemmapLog(log);
+  EXPECT_EQ(replay->info().format, "semmap-log");
+  EXPECT_EQ(replay->info().recorded_format, source->info().format);
+  ASSERT_EQ(replay->size(), source->size());
+  EXPECT_EQ(replay->info().has_images, source->info().has_images);
+  EXPECT_EQ(replay->info().has_point_labels, source->info().has_point_labels);
+  EXPECT_EQ(replay->info().has_poses, source->info().has_poses);
+  EXPECT_EQ(replay->info().image_width, source->info().image_width);
+  EXPECT_EQ(replay->info().points_per_scan, source->info().points_per_scan);
+  for (std::size_t i = 0; i < source->size(); ++i) test::expectFramesIdentical(source->frame(i), replay->frame(i));
+}
+
+TEST(LogFormat, Crc32CheckValue) {
+  const std::string check = "123456789";
+  EXPECT_EQ(crc32({reinterpret_cast<const std::uint8_t*>(check.data()), check.size()}), 0xCBF43926u);
+  EXPECT_EQ(crc32({}), 0u);
+  // Incremental = one shot.
+  const auto a = std::span(reinterpret_cast<const std::uint8_t*>(check.data()), 4);
+  const auto b = std::span(reinterpret_cast<const std::uint8_t*>(check.data()) + 4, 5);
+  EXPECT_EQ(crc32(b, crc32(a)), 0xCBF43926u);
+}
+
+TEST(LogFormat, ReplayIsBitExactForEveryFormat) {
+  expectReplayIdentical("kitti-raw/2011_09_26/2011_09_26_drive_0052_sync", "log-raw");  // images, scans, oxts poses
+  expectReplayIdentical("semantic-kitti", "log-semantic");                             // point labels, local poses
+  expectReplayIdentical("kitti-object", "log-object");                                 // vehicle labels
+  expectReplayIdentical("label-images", "log-labels");                                 // pixel labels
+  expectReplayIdentical("pointcloud", "log-pointcloud");
+}
+
+TEST(LogFormat, SyntheticFrameWithEveryFieldSet) {
+  Frame f;
+  f.stamp_ns = -123456789012345;
+  f.id = "sim:street#3 \xc3\xa9";
+  f.image_bgr = cv::Mat(5, 7, CV_8UC3);
+  cv::randu(f.image_bgr, 0, 256);
+  f.points_lidar = PointMatrix::Random(11, 4);
+  f.camera.K << 500.25, 0.5, 3.5, 0, 499.75, 2.5, 0, 0, 1;
+  f.camera.distortion << 0.1, -0.2, 0.001, -0.002, 0.03;
+  f.camera.width = 7;
+  f.camera.height = 5;
+  f.T_camera_lidar = Eigen::Translation3d(0.1, -0.2, 0.3) * Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized());
+  Pose pose;
+  pose.T_world_lidar = Eigen::Translation3d(1e5 + 0.123456789, -2e4, 3.5) * Eigen::AngleAxisd(-2.0, Eigen::Vector3d::UnitZ());
+  pose.covariance = Eigen::Matrix<double, 6, 6>::Random();
+  pose.source = "sim-gps-ins";
+  pose.enu_origin = GeoPoint{49.0143239, 8.3527312, 110.2377};
+  f.pose = pose;
+  for (int i = 0; i < 11; ++i) f.point_labels.emplace_back(static_cast<std::uint8_t>(i == 3 ? 255 : i));
+  f.pixel_labels = cv::Mat(5, 7, CV_8UC1);
+  cv::randu(f.pixel_labels, 0, 256);
+
+  SourceInfo info;
+  info.format = "sim";
+  info.true_T_camera_lidar = f.T_camera_lidar;
+  const fs::path log = fs::path(test::tempDir("log-synthetic")) / "s.semlog";
+  {
+    LogWriter writer(log, info);
+    writer.append(f);
+    writer.append(Frame{});  // an empty frame is a valid frame
+    writer.close();
+  }
+  const auto replay = openSemmapLog(log);
+  ASSERT_EQ(replay->size(), 2u);
+  test::expectFramesIdentical(f, replay->frame(0));
+  test::expectFramesIdentical(Frame{}, replay->frame(1));
+  ASSERT_TRUE(replay->info().true_T_camera_lidar);
+  EXPECT_TRUE(replay->info().true_T_camera_lidar->matrix() == f.T_camera_lidar.matrix());
+}
+
+TEST(LogFormat, WriterRefusesFramesItCannotReplay) {
+  const fs::path log = fs::path(test::tempDir("log-refuse")) / "r.semlog";
+  LogWriter writer(log, SourceInfo{});
+  Frame grey;
+  grey.image_bgr = cv::Mat(4, 4, CV_8UC1, cv::Scalar(1));
+  expectError([&] { writer.append(grey); }, ErrorKind::kInvalidArgument, "image_bgr");
+  Frame labels;
+  labels.points_lidar = PointMatrix::Zero(3, 4);
+  labels.point_labels = {kIgnored};
+  expectError([&] { writer.append(labels); }, ErrorKind::kInvalidArgument, "point_labels");
+  Frame nan;
+  nan.points_lidar = PointMatrix::Zero(2, 4);
+  nan.points_lidar(1, 1) = std::numeric_limits<float>::quiet_NaN();
+  expectError([&] { writer.append(nan); }, ErrorKind::kInvalidArgument, "NaN");
+}
+
+TEST(LogFormat, UnfinishedRecordingLeavesNoLog) {
+  const fs::path dir = test::tempDir("log-unfinished");
+  {
+    LogWriter writer(dir / "u.semlog", SourceInfo{});
+    writer.append(Frame{});
+    EXPECT_FALSE(fs::exists(dir / "u.semlog"));
+  }  // destroyed without close(): as after an exception
+  EXPECT_FALSE(fs::exists(dir / "u.semlog"));
+  EXPECT_FALSE(fs::exists(dir / "u.semlog.partial"));
+}
+
+TEST(LogFormat, CorruptLogsAreDetected) {
+  const auto source = openSource(test::fixture("kitti-raw/2011_09_26/2011_09_26_drive_0052_sync"));
+  const fs::path good = record(*source, "log-corrupt");
+  const auto bytes = test::readBytes(good);
+  const fs::path dir = good.parent_path();
+  const auto variant = [&](const std::string& name, std::vector<std::uint8_t> b) {
+    test::writeBytes(dir / name, b);
+    return dir / name;
+  };
+  // Truncated anywhere: in the header, mid-record, just before the END record.
+  for (const std::size_t keep : {std::size_t{10}, std::size_t{30}, bytes.size() / 2, bytes.size() - 20, bytes.size() - 1}) {
+    const fs::path p = variant("cut.semlog", std::vector<std::uint8_t>(bytes.begin(), bytes.begin() + static_cast<long>(keep)));
+    expectError([&] { openSemmapLog(p); }, ErrorKind::kCorrupt, "cut.semlog");
+  }
+  // Oversized: bytes after the END record.
+  {
+    auto b = bytes;
+    b.insert(b.end(), 64, 0x55);
+    const fs::path p = variant("long.semlog", b);
+    expectError([&] { openSemmapLog(p); }, ErrorKind::kCorrupt, "record");
+  }
+  // A flipped byte inside frame 1's payload: CRC error when (and only when) that frame is read.
+  {
+    auto b = bytes;
+    b[bytes.size() - 200] ^= 0x40;
+    const fs::path p = variant("flip.semlog", b);
+    const auto log = openSemmapLog(p);
+    EXPECT_NO_THROW(log->frame(0));
+    expectError([&] { log->frame(1); }, ErrorKind::kCorrupt, "CRC mismatch");
+  }
+  // Another version, bad magic, garbage.
+  {
+    auto b = bytes;
+    b[8] = 9;
+    const fs::path p = variant("v9.semlog", b);
+    expectError([&] { openSemmapLog(p); }, ErrorKind::kUnsupported, "version 9");
+  }
+  {
+    auto b = bytes;
+    b[0] = 'X';
+    const fs::path p = variant("magic.semlog", b);
+    EXPECT_FALSE(isSemmapLog(p));
+    expectError([&] { openSemmapLog(p); }, ErrorKind::kCorrupt, "bad magic");
+  }
+  {
+    const fs::path p = variant("garbage.semlog", test::garbageBytes(5000));
+    expectError([&] { openSemmapLog(p); }, ErrorKind::kCorrupt, "garbage.semlog");
+  }
+  expectError([&] { openSemmapLog(dir / "none.semlog"); }, ErrorKind::kNotFound, "none.semlog");
+}
+
+TEST(LogFormat, ConcurrentReadsAgree) {
+  const auto source = openSource(test::fixture("semantic-kitti"));
+  const auto log = openSemmapLog(record(*source, "log-threads"));
+  std::vector<Frame> frames(8);
+  std::vector<std::thread> threads;
+  for (std::size_t t = 0; t < frames.size(); ++t) threads.emplace_back([&, t] { frames[t] = log->frame(t % log->size()); });
+  for (auto& t : threads) t.join();
+  for (std::size_t t = 0; t < frames.size(); ++t) test::expectFramesIdentical(frames[t], source->frame(t % log->size()));
+}
+
+}  // namespace
+}  // namespace semmap

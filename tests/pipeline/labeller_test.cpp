@@ -1,0 +1,298 @@
+#include "pipeline/labeller.hpp"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <optional>
+#include <random>
+#include <set>
+
+#include "drivers/source.hpp"
+#include "pipeline/error.hpp"
+#include "pipeline/labeller_options.hpp"
+#include "pipeline/projection.hpp"
+#include "pipeline/training.hpp"
+#include "tests/common/test_data.hpp"
+
+namespace semmap {
+namespace {
+
+// ---- a synthetic street, rendered consistently into a scan and an image ----------------------
+//
+// Lidar frame: x forward, y left, z up; the sensor 1.7 m above a road. Left of the road a brick
+// wall (y = 7), ahead a rendered wall (x = 30), right of the road grass (y < -3). The camera
+// looks forward; the scan is 360°.
+
+const ClassSet& classes() { return ClassSet::defaultSet(); }
+ClassId classNamed(const char* name) { return *classes().find(name); }
+
+struct Surface {
+  ClassId cls;
+  cv::Vec3b bgr;  // base colour
+};
+
+/// Which surface a lidar-frame point on the scene belongs to (the scene is piecewise planar).
+std::optional<Surface> surfaceAt(const Eigen::Vector3d& p) {
+  if (std::abs(p.x() - 30.0) < 1e-6 && p.y() > -12.0 && p.y() < 7.0 && p.z() < 4.0)
+    return Surface{classNamed("rendered_wall"), {205, 212, 218}};
+  if (std::abs(p.y() - 7.0) < 1e-6 && p.z() < 4.0) return Surface{classNamed("brick_wall"), {40, 60, 170}};
+  if (std::abs(p.z() + 1.7) < 1e-6) {
+    if (p.y() < -3.0) return Surface{classNamed("grass"), {40, 150, 60}};
+    return Surface{classNamed("tarmac"), {95, 90, 90}};
+  }
+  return std::nullopt;
+}
+
+/// The nearest intersection of a ray (lidar frame) with the wall or the ground, if any.
+std::optional<Eigen::Vector3d> castRay(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir) {
+  std::optional<Eigen::Vector3d> best;
+  double best_t = 80.0;
+  auto consider = [&](double t, const Eigen::Vector3d& hit) {
+    if (t > 0.1 && t < best_t && surfaceAt(hit)) best_t = t, best = hit;
+  };
+  if (std::abs(dir.y()) > 1e-9) {
+    const double t = (7.0 - origin.y()) / dir.y();
+    Eigen::Vector3d hit = origin + t * dir;
+    hit.y() = 7.0;
+    if (hit.z() >= -1.7) consider(t, hit);
+  }
+  if (std::abs(dir.x()) > 1e-9) {
+    const double t = (30.0 - origin.x()) / dir.x();
+    Eigen::Vector3d hit = origin + t * dir;
+    hit.x() = 30.0;
+    if (hit.z() >= -1.7) consider(t, hit);
+  }
+  if (std::abs(dir.z()) > 1e-9) {
+    const double t = (-1.7 - origin.z()) / dir.z();
+    Eigen::Vector3d hit = origin + t * dir;
+    hit.z() = -1.7;
+    if (hit.y() <= 7.0) consider(t, hit);
+  }
+  return best;
+}
+
+CameraModel smallCamera() {
+  CameraModel c;
+  c.K << 300, 0, 200, 0, 300, 75, 0, 0, 1;
+  c.width = 400;
+  c.height = 150;
+  return c;
+}
+
+Eigen::Isometry3d cameraFromLidar() {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() << 0, -1, 0, 0, 0, -1, 1, 0, 0;
+  T.translation() = Eigen::Vector3d(0.0, -0.1, -0.3);
+  return T;
+}
+
+Frame syntheticFrame(std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  Frame f;
+  f.id = "synthetic#" + std::to_string(seed);
+  f.stamp_ns = seed;
+  f.camera = smallCamera();
+  f.T_camera_lidar = cameraFromLidar();
+  const Eigen::Isometry3d T_lidar_camera = f.T_camera_lidar.inverse();
+
+  // Image: ray-cast every pixel; texture is noise around each surface's colour.
+  f.image_bgr = cv::Mat(f.camera.height, f.camera.width, CV_8UC3, cv::Scalar(235, 200, 170));  // sky
+  std::normal_distribution<double> texture(0, 8);
+  for (int v = 0; v < f.camera.height; ++v)
+    for (int u = 0; u < f.camera.width; ++u) {
+      const Eigen::Vector3d ray_cam = f.camera.unproject({u, v}, 1.0);
+      const auto hit = castRay(T_lidar_camera.translation(), T_lidar_camera.linear() * ray_cam);
+      if (!hit) continue;
+      const cv::Vec3b base = surfaceAt(*hit)->bgr;
+      cv::Vec3b px;
+      for (int c = 0; c < 3; ++c) px[c] = cv::saturate_cast<std::uint8_t>(base[c] + texture(rng));
+      f.image_bgr.at<cv::Vec3b>(v, u) = px;
+    }
+
+  // Scan: rays on a spinning-lidar pattern (all azimuths, 32 elevations), 2 cm range noise.
+  std::normal_distribution<double> range_noise(0, 0.02);
+  std::vector<Eigen::Vector4f> pts;
+  std::vector<ClassId> labels;
+  for (int ring = 0; ring < 32; ++ring) {
+    const double elevation = (-24.0 + 0.8 * ring) * 3.14159265358979 / 180.0;
+    for (int a = 0; a < 900; ++a) {
+      const double azimuth = a * 2 * 3.14159265358979 / 900.0;
+      const Eigen::Vector3d dir(std::cos(elevation) * std::cos(azimuth), std::cos(elevation) * std::sin(azimuth),
+                                std::sin(elevation));
+      const auto hit = castRay(Eigen::Vector3d::Zero(), dir);
+      if (!hit) continue;
+      const Eigen::Vector3d p = *hit + range_noise(rng) * dir;
+      pts.emplace_back(p.cast<float>().x(), p.cast<float>().y(), p.cast<float>().z(), 0.5f);
+      labels.push_back(surfaceAt(*hit)->cls);
+    }
+  }
+  f.points_lidar.resize(static_cast<Eigen::Index>(pts.size()), 4);
+  for (std::size_t i = 0; i < pts.size(); ++i) f.points_lidar.row(static_cast<Eigen::Index>(i)) = pts[i].transpose();
+  f.point_labels = labels;
+  return f;
+}
+
+/// A model trained on synthetic frames (seed 1 and 2) through the learning engineer's trainer,
+/// small and quick; built once for the whole suite.
+std::shared_ptr<const Model> syntheticModel() {
+  static const std::shared_ptr<const Model> model = [] {
+    TrainingSet data(classes());
+    const auto extraction = SampleExtractionOptions::fromLabeller(LabellerOptions{}, FeatureSpec{});
+    for (const std::uint32_t seed : {1u, 2u})
+      for (const auto& rows : extractTrainingRows(syntheticFrame(seed), extraction)) data.add(rows);
+    TrainingOptions options;
+    options.per_class = 300;
+    options.calib_per_class = 150;
+    options.min_samples = 50;
+    options.grid = GridPreset::kQuick;
+    return std::make_shared<const Model>(trainModel(data, options));
+  }();
+  return model;
+}
+
+double accuracy(const LabelledScan& scan, const Frame& frame) {
+  std::size_t correct = 0;
+  for (std::size_t k = 0; k < scan.size(); ++k)
+    correct += classes().covers(frame.point_labels[scan.source_index[k]], scan.class_id[k]);
+  return scan.size() ? static_cast<double>(correct) / static_cast<double>(scan.size()) : 0.0;
+}
+
+void expectWellFormed(const LabelledScan& scan, const Frame& frame, std::size_t num_classes) {
+  ASSERT_EQ(scan.source_index.size(), scan.size());
+  ASSERT_EQ(scan.segment_id.size(), scan.size());
+  ASSERT_EQ(static_cast<std::size_t>(scan.points_lidar.rows()), scan.size());
+  ASSERT_EQ(static_cast<std::size_t>(scan.posterior.rows()), scan.size());
+  ASSERT_EQ(static_cast<std::size_t>(scan.posterior.cols()), num_classes);
+  EXPECT_EQ(scan.frame_id, frame.id);
+  EXPECT_EQ(scan.stamp_ns, frame.stamp_ns);
+  EXPECT_EQ(std::set<std::uint32_t>(scan.source_index.begin(), scan.source_index.end()).size(), scan.size());
+  for (std::size_t k = 0; k < scan.size(); ++k) {
+    ASSERT_LT(scan.source_index[k], frame.points_lidar.rows());
+    EXPECT_EQ(scan.points_lidar.row(static_cast<Eigen::Index>(k)), frame.points_lidar.row(scan.source_index[k]));
+    EXPECT_NEAR(scan.posterior.row(static_cast<Eigen::Index>(k)).sum(), 1.0f, 1e-3f);
+    EXPECT_LT(scan.class_id[k].value, num_classes);
+  }
+}
+
+/// The rows of `frame` that project into its image, ascending.
+std::vector<std::uint32_t> visibleRows(const Frame& frame, const LabellerOptions& options) {
+  return projectToImage(frame.points_lidar, frame.camera, frame.T_camera_lidar, options.projection).index;
+}
+
+std::vector<std::uint32_t> sortedSources(const LabelledScan& scan) {
+  std::vector<std::uint32_t> s = scan.source_index;
+  std::sort(s.begin(), s.end());
+  return s;
+}
+
+TEST(Labeller, LabelsExactlyTheInFrustumPointsOfASyntheticStreet) {
+  const Frame frame = syntheticFrame(7);
+  const Labeller labeller(syntheticModel());
+  const LabelledScan scan = labeller.label(frame);
+  expectWellFormed(scan, frame, classes().numLeaves());
+  EXPECT_EQ(sortedSources(scan), visibleRows(frame, LabellerOptions{}));
+  EXPECT_LT(scan.size(), static_cast<std::size_t>(frame.points_lidar.rows()) / 2);  // the rest is out of view
+  for (const auto s : scan.segment_id) EXPECT_GE(s, 0);
+  // Road, grass and walls are separable in colour and geometry: labels must mostly be right.
+  RecordProperty("accuracy", std::to_string(accuracy(scan, frame)));
+  EXPECT_GT(accuracy(scan, frame), 0.9);
+  std::vector<std::string> stages;
+  for (const auto& [name, ms] : scan.timings.ms) {
+    stages.push_back(name);
+    EXPECT_GE(ms, 0.0);
+  }
+  EXPECT_EQ(stages, (std::vector<std::string>{"plane_segmentation", "feature_extraction", "image_segmentation",
+                                              "classification", "vote"}));
+}
+
+TEST(Labeller, VoteGivesEveryPointOfAVoteGroupOneLabel) {
+  const Frame frame = syntheticFrame(8);
+  LabellerOptions options;
+  options.vote_within_ground_branch = false;  // eq. 5 over whole segments
+  const LabelledScan scan = Labeller(syntheticModel(), options).label(frame);
+  std::map<std::int32_t, std::set<std::uint8_t>> labels_of_segment;
+  for (std::size_t k = 0; k < scan.size(); ++k) labels_of_segment[scan.segment_id[k]].insert(scan.class_id[k].value);
+  for (const auto& [segment, labels] : labels_of_segment) EXPECT_EQ(labels.size(), 1u) << "segment " << segment;
+}
+
+TEST(Labeller, PaperExactMethodAgreesWithTheFastDefault) {
+  const Frame frame = syntheticFrame(9);
+  const LabelledScan fast = Labeller(syntheticModel()).label(frame);
+  const LabelledScan exact = Labeller(syntheticModel(), LabellerOptions::paperExact()).label(frame);
+  expectWellFormed(exact, frame, classes().numLeaves());
+  EXPECT_EQ(sortedSources(exact), sortedSources(fast));
+  RecordProperty("accuracy_exact", std::to_string(accuracy(exact, frame)));
+  RecordProperty("accuracy_fast", std::to_string(accuracy(fast, frame)));
+  EXPECT_GT(accuracy(exact, frame), 0.9);
+  // Same options, one thread: the same labels (threads change timing, not results).
+  LabellerOptions single;
+  single.threads = 1;
+  const LabelledScan one = Labeller(syntheticModel(), single).label(frame);
+  EXPECT_EQ(one.class_id, fast.class_id);
+}
+
+TEST(Labeller, ScanWithoutImageLabelsEveryPointByGeometry) {
+  Frame frame = syntheticFrame(10);
+  frame.image_bgr = cv::Mat();
+  const LabelledScan scan = Labeller(syntheticModel()).label(frame);
+  expectWellFormed(scan, frame, classes().numLeaves());
+  EXPECT_EQ(scan.size(), static_cast<std::size_t>(frame.points_lidar.rows()));
+  for (const auto s : scan.segment_id) EXPECT_EQ(s, -1);
+  // Geometry alone separates ground from wall.
+  std::size_t branch_correct = 0;
+  for (std::size_t k = 0; k < scan.size(); ++k)
+    branch_correct += classes().info(scan.class_id[k]).is_ground ==
+                      classes().info(frame.point_labels[scan.source_index[k]]).is_ground;
+  EXPECT_GT(static_cast<double>(branch_correct) / static_cast<double>(scan.size()), 0.95);
+}
+
+TEST(Labeller, ImageWithoutScanGivesAnEmptyScan) {
+  Frame frame = syntheticFrame(11);
+  frame.points_lidar.resize(0, 4);
+  const LabelledScan scan = Labeller(syntheticModel()).label(frame);
+  EXPECT_EQ(scan.size(), 0u);
+}
+
+TEST(Labeller, RejectsInconsistentFramesAndOptions) {
+  Frame frame = syntheticFrame(12);
+  frame.camera.width = 640;  // no longer the image's size
+  EXPECT_THROW(Labeller(syntheticModel()).label(frame), Error);
+  frame = syntheticFrame(12);
+  frame.image_bgr = cv::Mat(frame.camera.height, frame.camera.width, CV_8UC1, cv::Scalar(0));
+  EXPECT_THROW(Labeller(syntheticModel()).label(frame), Error);
+  frame = syntheticFrame(12);
+  frame.T_camera_lidar.translation().x() = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(Labeller(syntheticModel()).label(frame), Error);
+  LabellerOptions bad;
+  bad.planes.cell_size_m = -1;
+  try {
+    Labeller(syntheticModel(), bad);
+    ADD_FAILURE() << "invalid options accepted";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("planes.cell_size_m"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(Labeller(nullptr), Error);
+}
+
+TEST(Labeller, RealKittiFrameLabelsOnlyInFrustumPoints) {
+  SEMMAP_SHARED_OR_SKIP(drive, "kitti-raw/2011_09_26/2011_09_26_drive_0052_sync");
+  const Frame frame = openSource(drive)->frame(0);
+  ASSERT_GT(frame.points_lidar.rows(), 100000);
+  // The shipped model when there is one; otherwise the synthetic one (this checks the
+  // mechanics on real data, not accuracy: KITTI raw has no labels).
+  std::shared_ptr<const Model> model = syntheticModel();
+  std::ifstream shipped(test::sourceDir() + "/models/default.smm", std::ios::binary);
+  if (shipped) model = std::make_shared<const Model>(Model::read(shipped, "models/default.smm"));
+  const LabelledScan scan = Labeller(model).label(frame);
+  expectWellFormed(scan, frame, model->classes().numLeaves());
+  EXPECT_EQ(sortedSources(scan), visibleRows(frame, LabellerOptions{}));
+  EXPECT_GT(scan.size(), 10000u);
+  EXPECT_LT(scan.size(), static_cast<std::size_t>(frame.points_lidar.rows()) / 3);
+}
+
+}  // namespace
+}  // namespace semmap
