@@ -91,13 +91,15 @@ bool sendAll(int fd, const char* data, std::size_t size, int timeout_ms) {
 }
 
 /// Closes after a final response without losing it to a TCP reset: half-close, then discard
-/// what the client still sends for a short while.
-void lingeringClose(int fd) {
+/// what the client still sends, for at most `budget_ms` and `max_bytes`. Closing with unread
+/// bytes would make the kernel reset the connection, and a client still sending its body
+/// would never read our answer.
+void lingeringClose(int fd, int budget_ms, std::size_t max_bytes) {
   ::shutdown(fd, SHUT_WR);
-  const auto deadline = Clock::now() + std::chrono::milliseconds(200);
-  char sink[4096];
+  const auto deadline = Clock::now() + std::chrono::milliseconds(budget_ms);
+  char sink[16384];
   std::size_t drained = 0;
-  while (drained < (256u << 10) && waitFor(fd, POLLIN, -1, deadline) == Wait::kReady) {
+  while (drained < max_bytes && waitFor(fd, POLLIN, -1, deadline) == Wait::kReady) {
     const ssize_t n = ::recv(fd, sink, sizeof sink, MSG_DONTWAIT);
     if (n <= 0) break;
     drained += static_cast<std::size_t>(n);
@@ -385,7 +387,9 @@ void GuardedServer::refuse(socket_t sock, const HeadRejection& rejection) {
   if (on_reject_) on_reject_(rejection);
   const std::string response = rawResponse(rejection.status, rejection.reason, rejection.message);
   sendAll(sock, response.data(), response.size(), options_.write_timeout_ms);
-  lingeringClose(sock);
+  // Refused requests get a short linger: enough for the answer to arrive, not enough to
+  // spend bandwidth on an attacker's body.
+  lingeringClose(sock, 200, 256u << 10);
 }
 
 bool GuardedServer::process_and_close_socket(socket_t sock) {
@@ -429,9 +433,10 @@ void GuardedServer::serveConnection(socket_t sock) {
     bool client_closes = false;
     const bool ok = process_request(conn, last, client_closes, nullptr);
     conn.flush();
-    // A body the handler did not read (e.g. a 401 before reading) would be parsed as the
-    // next request: close instead of guessing where it ends.
-    if (!ok || client_closes || last || conn.broken() || !conn.bodyConsumed()) break;
+    // A body the handler did not read (a 401 before reading) would be parsed as the next
+    // request: close instead, but linger so that a client still sending it reads the answer.
+    if (ok && !conn.broken() && !conn.bodyConsumed()) return lingeringClose(sock, 2000, 16u << 20);
+    if (!ok || client_closes || last || conn.broken()) break;
   }
   ::shutdown(sock, SHUT_RDWR);
   ::close(sock);

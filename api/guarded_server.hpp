@@ -15,6 +15,9 @@
 //    would let another local process bind the same port and take a share of the clients),
 //  * stops promptly: shutdownGracefully() lets requests in flight finish, then closes idle
 //    keep-alive connections at once instead of waiting out their timeout.
+// Include this header after any Eigen header: httplib.h brings in <resolv.h>, whose `_res`
+// macro breaks Eigen headers included after it (api/server.hpp keeps httplib out of sight).
+//
 // Handlers must still catch their own exceptions (see ApiServer): this class only guarantees
 // that nothing escapes into httplib's worker threads.
 #include <httplib.h>

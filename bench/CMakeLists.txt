@@ -13,3 +13,10 @@ semmap_add_bench(semmap_labeller_bench SOURCES labeller_bench.cpp LIBS semmap::p
 
 # synthetic street scenes: ms per sim:street frame (lidar + camera), opening a 1 km drive
 semmap_add_bench(semmap_sim_bench SOURCES sim_bench.cpp LIBS semmap::drivers)
+
+# map store: integrate (endpoints / ray cast vs octomap), 1 km nearest latency and memory, fusion report
+semmap_add_bench(semmap_mapstore_bench SOURCES mapstore_bench.cpp ${PROJECT_SOURCE_DIR}/tests/mapstore/street_scene.cpp
+                 LIBS semmap::mapstore semmap::drivers)
+
+# learning: SVM evaluation, libsvm vs dense exact vs reduced-set fast (points/s)
+semmap_add_bench(semmap_svm_bench SOURCES svm_bench.cpp LIBS semmap::pipeline)

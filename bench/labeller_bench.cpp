@@ -35,7 +35,7 @@ std::optional<std::string> kittiDrive() {
   const char* env = std::getenv("SEMMAP_SHARED_DATA");
   const std::string shared = env ? env : SEMMAP_SOURCE_DIR "/../shared/data";
   for (const std::string& p : {shared + "/kitti-raw/2011_09_26/2011_09_26_drive_0052_sync",
-                               std::string(SEMMAP_SOURCE_DIR "/data/sample/kitti-raw")})
+                               std::string(SEMMAP_SOURCE_DIR "/data/sample/kitti-raw/2011_09_26/2011_09_26_drive_0052_sync")})
     if (fs::exists(p)) return p;
   return std::nullopt;
 }

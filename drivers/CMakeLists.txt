@@ -8,6 +8,7 @@ target_link_libraries(semmap_drivers
 
 # real datasets, point clouds, logs, format detection
 target_sources(semmap_drivers PRIVATE
+  crc32.cpp
   dataset_files.cpp
   extrinsic.cpp
   kitti_calib.cpp
@@ -16,6 +17,7 @@ target_sources(semmap_drivers PRIVATE
   kitti_raw.cpp
   kitti_scan.cpp
   label_images.cpp
+  label_maps.cpp
   log_format.cpp
   overlay.cpp
   oxts.cpp

@@ -4,10 +4,13 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <span>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <system_error>
 
+#include "drivers/crc32.hpp"
 #include "pipeline/error.hpp"
 
 namespace semmap {
@@ -24,10 +27,37 @@ void requireRegularFile(const fs::path& path) {
   if (!fs::is_regular_file(path, ec)) throw Error(ErrorKind::kNotFound, path.string(), "file not found");
 }
 
+constexpr std::uint8_t kPngSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+
+std::uint32_t bigEndian32(const std::uint8_t* p) {
+  return (std::uint32_t{p[0]} << 24) | (std::uint32_t{p[1]} << 16) | (std::uint32_t{p[2]} << 8) | std::uint32_t{p[3]};
+}
+
+/// Walks a PNG's chunks (length, type, data, CRC) up to IEND. libpng reports a truncated or
+/// corrupted file by printing to stderr before OpenCV returns an empty image; checking the
+/// structure first keeps library code silent and names the actual problem.
+void checkPngChunks(const std::vector<std::uint8_t>& bytes, const fs::path& path) {
+  std::size_t pos = sizeof kPngSignature;
+  while (true) {
+    if (pos + 12 > bytes.size())
+      throw Error(ErrorKind::kCorrupt, path.string(), "unreadable image: PNG truncated (no IEND chunk)");
+    const std::uint32_t length = bigEndian32(&bytes[pos]);
+    if (length > bytes.size() - pos - 12)
+      throw Error(ErrorKind::kCorrupt, path.string(), "unreadable image: PNG chunk runs past the end of the file (truncated)");
+    const std::span<const std::uint8_t> typed(&bytes[pos + 4], 4 + std::size_t{length});
+    if (crc32(typed) != bigEndian32(&bytes[pos + 8 + length]))
+      throw Error(ErrorKind::kCorrupt, path.string(), "unreadable image: PNG chunk CRC mismatch (corrupted)");
+    if (std::memcmp(&bytes[pos + 4], "IEND", 4) == 0) return;
+    pos += 12 + std::size_t{length};
+  }
+}
+
 /// Decodes with OpenCV; an empty result means the bytes are not an image OpenCV understands.
 cv::Mat decode(const fs::path& path, int flags) {
   const std::vector<std::uint8_t> bytes = readFileBytes(path);
   if (bytes.empty()) throw Error(ErrorKind::kCorrupt, path.string(), "unreadable image: file is empty");
+  if (bytes.size() >= sizeof kPngSignature && std::memcmp(bytes.data(), kPngSignature, sizeof kPngSignature) == 0)
+    checkPngChunks(bytes, path);
   cv::Mat image;
   try {
     image = cv::imdecode(cv::Mat(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<std::uint8_t*>(bytes.data())),
@@ -52,6 +82,22 @@ std::string frameFileName(std::size_t number, std::string_view extension) {
   char buffer[32];
   std::snprintf(buffer, sizeof buffer, "%010zu", number);
   return std::string(buffer) + std::string(extension);
+}
+
+bool isDirectory(const fs::path& path) {
+  std::error_code ec;
+  return fs::is_directory(path, ec);
+}
+
+bool isRegularFile(const fs::path& path) {
+  std::error_code ec;
+  return fs::is_regular_file(path, ec);
+}
+
+void requireFrameIndex(std::size_t i, std::size_t size, const std::string& source_path) {
+  if (i >= size)
+    throw Error(ErrorKind::kNotFound, source_path,
+                "frame " + std::to_string(i) + " out of range (" + std::to_string(size) + " frames)");
 }
 
 bool stemLess(const std::string& a, const std::string& b) {

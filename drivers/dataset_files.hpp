@@ -12,6 +12,13 @@
 
 namespace semmap {
 
+/// Non-throwing existence checks (false on any filesystem error).
+bool isDirectory(const std::filesystem::path& path);
+bool isRegularFile(const std::filesystem::path& path);
+
+/// The FrameSource::frame() precondition as an error: kNotFound naming the source when i >= size.
+void requireFrameIndex(std::size_t i, std::size_t size, const std::string& source_path);
+
 /// One file of a per-frame folder ("velodyne/000012.bin" → stem "000012").
 struct FrameFile {
   std::string stem;

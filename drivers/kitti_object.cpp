@@ -8,17 +8,13 @@
 #include "drivers/extrinsic.hpp"
 #include "drivers/kitti_calib.hpp"
 #include "drivers/kitti_scan.hpp"
+#include "drivers/label_maps.hpp"
 #include "pipeline/error.hpp"
 
 namespace semmap {
 namespace fs = std::filesystem;
 
 namespace {
-
-bool isDir(const fs::path& p) {
-  std::error_code ec;
-  return fs::is_directory(p, ec);
-}
 
 ObjectBox parseObjectLine(const std::string& line, const std::string& where) {
   std::istringstream tokens(line);
@@ -50,7 +46,7 @@ struct ObjectEntry {
 
 std::vector<ObjectEntry> listEntries(const fs::path& split, const fs::path& calib_dir) {
   const fs::path image_dir = split / "image_2", scan_dir = split / "velodyne", label_dir = split / "label_2";
-  const bool has_images = isDir(image_dir), has_scans = isDir(scan_dir), has_labels = isDir(label_dir);
+  const bool has_images = isDirectory(image_dir), has_scans = isDirectory(scan_dir), has_labels = isDirectory(label_dir);
   const auto images = has_images ? listFrameFiles(image_dir, ".png") : std::vector<FrameFile>{};
   const auto scans = has_scans ? listFrameFiles(scan_dir, ".bin") : std::vector<FrameFile>{};
   const auto calibs = listFrameFiles(calib_dir, ".txt");
@@ -105,9 +101,7 @@ class KittiObjectSource final : public FrameSource {
 
  private:
   const ObjectEntry& entry(std::size_t i) const {
-    if (i >= entries_.size())
-      throw Error(ErrorKind::kNotFound, info_.path,
-                  "frame " + std::to_string(i) + " out of range (" + std::to_string(entries_.size()) + " frames)");
+    requireFrameIndex(i, entries_.size(), info_.path);
     return entries_[i];
   }
 
@@ -117,6 +111,8 @@ class KittiObjectSource final : public FrameSource {
 };
 
 }  // namespace
+
+bool ObjectBox::isVehicle() const { return !kittiObjectClass(type).isIgnored(); }
 
 bool ObjectBox::contains(const Eigen::Vector3d& p_rect) const {
   // Into the box frame: origin at the bottom-face centre, x along the length, y down, z across.
@@ -161,18 +157,18 @@ std::vector<std::size_t> pointsInBox(const PointMatrix& points_lidar, const Obje
 
 std::vector<ClassId> labelPointsFromBoxes(const PointMatrix& points_lidar, const std::vector<ObjectBox>& boxes,
                                           const Eigen::Isometry3d& T_rect_velo) {
-  static const ClassId vehicle = ClassSet::defaultSet().find("vehicle").value_or(kIgnored);
   std::vector<ClassId> labels(static_cast<std::size_t>(points_lidar.rows()), kIgnored);
   for (const ObjectBox& box : boxes) {
-    if (!box.isVehicle()) continue;
-    for (const std::size_t i : pointsInBox(points_lidar, box, T_rect_velo)) labels[i] = vehicle;
+    const ClassId c = kittiObjectClass(box.type);
+    if (c.isIgnored()) continue;
+    for (const std::size_t i : pointsInBox(points_lidar, box, T_rect_velo)) labels[i] = c;
   }
   return labels;
 }
 
 fs::path findKittiObjectSplit(const fs::path& path) {
   for (const fs::path& candidate : {path, path / "training", path / "object" / "training"})
-    if (isDir(candidate / "calib") && (isDir(candidate / "image_2") || isDir(candidate / "velodyne"))) return candidate;
+    if (isDirectory(candidate / "calib") && (isDirectory(candidate / "image_2") || isDirectory(candidate / "velodyne"))) return candidate;
   return {};
 }
 

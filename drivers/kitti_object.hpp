@@ -37,8 +37,8 @@ struct ObjectBox {
   double rotation_y_rad = 0.0;
 
   bool isDontCare() const { return type == "DontCare"; }
-  /// Car, Van or Truck: the types whose points we label `vehicle`.
-  bool isVehicle() const { return type == "Car" || type == "Van" || type == "Truck"; }
+  /// Car, Van or Truck: the types whose points we label `vehicle` (see kittiObjectClass()).
+  bool isVehicle() const;
   /// True when a point of the rectified camera-0 frame lies inside the 3D box (faces included).
   bool contains(const Eigen::Vector3d& p_rect) const;
 };

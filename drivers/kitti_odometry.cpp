@@ -1,6 +1,8 @@
 #include "drivers/kitti_odometry.hpp"
 
 #include <algorithm>
+#include <Eigen/SVD>
+#include <cassert>
 #include <cmath>
 #include <system_error>
 
@@ -17,24 +19,9 @@ namespace fs = std::filesystem;
 
 namespace {
 
-bool isDir(const fs::path& p) {
-  std::error_code ec;
-  return fs::is_directory(p, ec);
-}
-bool isFile(const fs::path& p) {
-  std::error_code ec;
-  return fs::is_regular_file(p, ec);
-}
-
 fs::path normalized(const fs::path& p) {
   fs::path n = fs::absolute(p).lexically_normal();
   return n.has_filename() ? n : n.parent_path();
-}
-
-ClassId node(const char* name) {
-  const auto id = ClassSet::defaultSet().find(name);
-  // The default taxonomy always has these nodes; a miss is a programming error in this table.
-  return id ? *id : kIgnored;
 }
 
 struct OdometryEntry {
@@ -54,7 +41,7 @@ struct Modality {
 Modality listModality(const fs::path& dir, std::string_view extension) {
   Modality m;
   m.dir = dir;
-  m.present = isDir(dir);
+  m.present = isDirectory(dir);
   if (m.present) m.files = listFrameFiles(dir, extension);
   return m;
 }
@@ -87,9 +74,9 @@ std::vector<OdometryEntry> listEntries(const fs::path& sequence) {
 
 /// poses.txt beside the scans (SemanticKITTI) or <root>/poses/NN.txt (KITTI odometry); empty if none.
 fs::path findPosesFile(const fs::path& sequence) {
-  if (isFile(sequence / "poses.txt")) return sequence / "poses.txt";
+  if (isRegularFile(sequence / "poses.txt")) return sequence / "poses.txt";
   const fs::path odometry = sequence.parent_path().parent_path() / "poses" / (sequence.filename().string() + ".txt");
-  if (sequence.parent_path().filename() == "sequences" && isFile(odometry)) return odometry;
+  if (sequence.parent_path().filename() == "sequences" && isRegularFile(odometry)) return odometry;
   return {};
 }
 
@@ -103,7 +90,7 @@ const T& lineFor(const std::vector<T>& lines, const OdometryEntry& e, const fs::
 
 void assignStamps(const fs::path& sequence, std::vector<OdometryEntry>* entries) {
   const fs::path file = sequence / "times.txt";
-  if (!isFile(file)) return;
+  if (!isRegularFile(file)) return;
   std::vector<std::string> lines = readTextLines(file);
   while (!lines.empty() && lines.back().find_first_not_of(" \t") == std::string::npos) lines.pop_back();
   for (OdometryEntry& e : *entries) {
@@ -124,6 +111,7 @@ void assignOdometryPoses(const fs::path& poses_file, const Eigen::Isometry3d& Tr
   }
 }
 
+/// Poses from the raw drive's OXTS: per frame, or (with odometry poses) one rigid move of those.
 void assignOxtsPoses(const fs::path& oxts_dir, const OpenOptions& options, std::vector<OdometryEntry>* entries) {
   // calib_imu_to_velo.txt: --calib first, then the date folder above DATE/DATE_drive_NNNN_sync/oxts.
   const fs::path date_dir = normalized(oxts_dir).parent_path().parent_path();
@@ -131,8 +119,28 @@ void assignOxtsPoses(const fs::path& oxts_dir, const OpenOptions& options, std::
       readKittiImuToVelo(findCalibrationFile("calib_imu_to_velo.txt", options.calib_dir, date_dir));
   std::vector<std::size_t> numbers;
   for (const OdometryEntry& e : *entries) numbers.push_back(e.number);
-  std::vector<Pose> poses = readOxtsPoses(oxts_dir, numbers, options.origin, T_velo_imu);
-  for (std::size_t i = 0; i < entries->size(); ++i) (*entries)[i].pose = std::move(poses[i]);
+  std::vector<Pose> gps = readOxtsPoses(oxts_dir, numbers, options.origin, T_velo_imu);
+  const bool have_odometry = std::all_of(entries->begin(), entries->end(), [](const OdometryEntry& e) { return e.pose.has_value(); });
+  if (!have_odometry) {
+    for (std::size_t i = 0; i < entries->size(); ++i) (*entries)[i].pose = std::move(gps[i]);
+    return;
+  }
+  std::vector<Eigen::Isometry3d> odometry, gps_lidar;
+  double mean_gps_variance = 0.0;
+  for (std::size_t i = 0; i < entries->size(); ++i) {
+    odometry.push_back((*entries)[i].pose->T_world_lidar);
+    gps_lidar.push_back(gps[i].T_world_lidar);
+    mean_gps_variance += gps[i].covariance(0, 0) / static_cast<double>(entries->size());
+  }
+  const OdometryGeoreference geo = georeferenceOdometry(odometry, gps_lidar);
+  for (std::size_t i = 0; i < entries->size(); ++i) {
+    Pose& pose = *(*entries)[i].pose;
+    pose.T_world_lidar = geo.T_world_odom * odometry[i];
+    pose.source = "poses.txt+oxts";
+    pose.enu_origin = gps[i].enu_origin;
+    // Position uncertainty: the receiver's, plus how far the rigid fit is from the GPS/INS track.
+    for (int k = 0; k < 3; ++k) pose.covariance(k, k) = mean_gps_variance + geo.rms_residual_m * geo.rms_residual_m;
+  }
 }
 
 class OdometrySource final : public FrameSource {
@@ -155,7 +163,14 @@ class OdometrySource final : public FrameSource {
     if (!e.labels.empty()) {
       const std::vector<std::uint32_t> raw = readSemanticKittiLabels(e.labels, static_cast<std::size_t>(frame.points_lidar.rows()));
       frame.point_labels.reserve(raw.size());
-      for (const std::uint32_t label : raw) frame.point_labels.push_back(semanticKittiClass(label & 0xFFFFu));
+      for (std::size_t k = 0; k < raw.size(); ++k) {
+        const std::uint32_t semantic = raw[k] & 0xFFFFu;
+        if (!isSemanticKittiId(semantic))
+          throw Error(ErrorKind::kCorrupt, e.labels.string(),
+                      "point " + std::to_string(k) + " has semantic id " + std::to_string(semantic) +
+                          ", not a SemanticKITTI label");
+        frame.point_labels.push_back(semanticKittiClass(semantic));
+      }
     }
     if (!e.image.empty()) {
       frame.image_bgr = readImageBgr(e.image);
@@ -167,9 +182,7 @@ class OdometrySource final : public FrameSource {
 
  private:
   const OdometryEntry& entry(std::size_t i) const {
-    if (i >= entries_.size())
-      throw Error(ErrorKind::kNotFound, info_.path,
-                  "frame " + std::to_string(i) + " out of range (" + std::to_string(entries_.size()) + " frames)");
+    requireFrameIndex(i, entries_.size(), info_.path);
     return entries_[i];
   }
 
@@ -180,21 +193,6 @@ class OdometrySource final : public FrameSource {
 };
 
 }  // namespace
-
-ClassId semanticKittiClass(std::uint32_t semantic_id) {
-  static const ClassId tarmac = node("tarmac"), pavement = node("pavement"), grass = node("grass"), wall = node("wall"),
-                       foliage = node("foliage"), vehicle = node("vehicle");
-  switch (semantic_id) {
-    case 40: case 44: case 60: return tarmac;
-    case 48: return pavement;
-    case 72: return grass;
-    case 50: case 52: return wall;
-    case 70: case 71: return foliage;
-    case 10: case 13: case 15: case 16: case 18: case 20:
-    case 252: case 256: case 257: case 258: case 259: return vehicle;
-    default: return kIgnored;
-  }
-}
 
 std::vector<Eigen::Isometry3d> readOdometryPoses(const fs::path& path) {
   std::vector<std::string> lines = readTextLines(path);
@@ -212,18 +210,41 @@ std::vector<Eigen::Isometry3d> readOdometryPoses(const fs::path& path) {
   return poses;
 }
 
+OdometryGeoreference georeferenceOdometry(const std::vector<Eigen::Isometry3d>& T_odom_lidar,
+                                          const std::vector<Eigen::Isometry3d>& T_world_lidar_gps) {
+  assert(!T_odom_lidar.empty() && T_odom_lidar.size() == T_world_lidar_gps.size());
+  const std::size_t n = T_odom_lidar.size();
+  Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
+  for (std::size_t i = 0; i < n; ++i) sum += T_world_lidar_gps[i].linear() * T_odom_lidar[i].linear().transpose();
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(sum, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+  D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1.0 : 1.0;
+  const Eigen::Matrix3d R = svd.matrixU() * D * svd.matrixV().transpose();
+  Eigen::Vector3d t = Eigen::Vector3d::Zero();
+  for (std::size_t i = 0; i < n; ++i)
+    t += (T_world_lidar_gps[i].translation() - R * T_odom_lidar[i].translation()) / static_cast<double>(n);
+  OdometryGeoreference geo;
+  geo.T_world_odom.linear() = R;
+  geo.T_world_odom.translation() = t;
+  double squared = 0.0;
+  for (std::size_t i = 0; i < n; ++i)
+    squared += (geo.T_world_odom * T_odom_lidar[i].translation() - T_world_lidar_gps[i].translation()).squaredNorm();
+  geo.rms_residual_m = std::sqrt(squared / static_cast<double>(n));
+  return geo;
+}
+
 Eigen::Isometry3d lidarPoseFromCameraPose(const Eigen::Isometry3d& P_world_cam0, const Eigen::Isometry3d& T_cam0_velo) {
   return T_cam0_velo.inverse() * P_world_cam0 * T_cam0_velo;
 }
 
 bool isOdometrySequence(const fs::path& dir) {
-  return isFile(dir / "calib.txt") && (isDir(dir / "velodyne") || isDir(dir / "image_2"));
+  return isRegularFile(dir / "calib.txt") && (isDirectory(dir / "velodyne") || isDirectory(dir / "image_2"));
 }
 
 fs::path findOdometrySequence(const fs::path& path) {
   if (isOdometrySequence(path)) return path;
   const fs::path sequences = path / "sequences";
-  if (!isDir(sequences)) return {};
+  if (!isDirectory(sequences)) return {};
   std::vector<fs::path> found;
   std::error_code ec;
   for (const auto& entry : fs::directory_iterator(sequences, ec))
@@ -253,10 +274,8 @@ std::unique_ptr<FrameSource> openKittiOdometry(const fs::path& path, const OpenO
 
   assignStamps(sequence, &entries);
   const fs::path poses_file = findPosesFile(sequence);
-  if (options.oxts_dir)
-    assignOxtsPoses(*options.oxts_dir, options, &entries);
-  else if (!poses_file.empty())
-    assignOdometryPoses(poses_file, Tr, &entries);
+  if (!poses_file.empty()) assignOdometryPoses(poses_file, Tr, &entries);
+  if (options.oxts_dir) assignOxtsPoses(*options.oxts_dir, options, &entries);
 
   SourceInfo info;
   info.format = "semantic-kitti";

@@ -9,33 +9,43 @@
 //
 // Camera: image_2, P2 = K·[I|t]; T_camera_lidar = [I|t]·Tr (odometry calib needs no R_rect).
 // Poses: T_world_lidar(i) = inv(Tr)·P(i)·Tr (local frame of camera 0 at frame 0, source
-// "poses.txt", no enu_origin) — or, with OpenOptions::oxts_dir, georeferenced from the raw
-// drive's OXTS record with the same number (source "oxts", ENU at the drive's first fix or
-// OpenOptions::origin; see drivers/oxts.hpp).
-// Labels: semantic id = label & 0xFFFF mapped by semanticKittiClass().
+// "poses.txt", no enu_origin). With OpenOptions::oxts_dir they are georeferenced: the whole
+// odometry trajectory is moved by the one rigid transform that best fits it onto the raw drive's
+// OXTS poses of the same frames (source "poses.txt+oxts", ENU at the drive's first fix or
+// OpenOptions::origin). One rigid move keeps the odometry's local consistency — the OXTS records
+// themselves are interpolated in places (the first frames of seq 00 advance a constant 0.83 m
+// while the car accelerates from 0.67 m a frame), which would smear a map. Without poses.txt the
+// OXTS poses are used frame by frame (source "oxts").
+// Labels: semantic id = label & 0xFFFF mapped by semanticKittiClass() (drivers/label_maps.hpp);
+// an id outside SemanticKITTI's list is an error naming the point.
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <filesystem>
 #include <memory>
 #include <vector>
 
+#include "drivers/label_maps.hpp"
 #include "drivers/source.hpp"
-#include "pipeline/class_set.hpp"
 
 namespace semmap {
-
-/// SemanticKITTI semantic id → node of ClassSet::defaultSet() (docs/DESIGN.md, Classes):
-/// 40 road, 44 parking, 60 lane-marking → tarmac; 48 sidewalk → pavement; 72 terrain → grass
-/// (SemanticKITTI's terrain is mostly grass verges; it does not separate dirt); 50 building,
-/// 52 other-structure → wall (inner node: the material is unknown); 70 vegetation, 71 trunk →
-/// foliage; 10 car, 13 bus, 15 motorcycle, 16 on-rails, 18 truck, 20 other-vehicle, 252 and
-/// 256–259 (moving vehicles) → vehicle. Everything else (0 unlabeled, 1 outlier, 99 other-object,
-/// people, bicycles, poles, signs, fences, other-ground, unknown ids) → kIgnored.
-ClassId semanticKittiClass(std::uint32_t semantic_id);
 
 /// Reads a poses file (one 3×4 row-major matrix a line) as 4×4 transforms; kCorrupt naming the
 /// line when it does not hold 12 finite numbers or its rotation is not orthonormal.
 std::vector<Eigen::Isometry3d> readOdometryPoses(const std::filesystem::path& path);
+
+/// The rigid move of an odometry trajectory onto GPS/INS poses of the same frames.
+struct OdometryGeoreference {
+  /// Maps the odometry world (camera 0 of frame 0, as lidar poses) into ENU.
+  Eigen::Isometry3d T_world_odom = Eigen::Isometry3d::Identity();
+  /// RMS distance between the moved odometry positions and the GPS/INS positions [m].
+  double rms_residual_m = 0.0;
+};
+
+/// Rotation: the chordal mean of R_gps(i) · R_odom(i)ᵀ (projected onto SO(3) by SVD), which uses the
+/// orientations and so stays well-posed on a straight stretch; translation: least squares on the
+/// positions given that rotation. Precondition: same non-zero length.
+OdometryGeoreference georeferenceOdometry(const std::vector<Eigen::Isometry3d>& T_odom_lidar,
+                                          const std::vector<Eigen::Isometry3d>& T_world_lidar_gps);
 
 /// Camera-0 poses → lidar poses: inv(Tr) · P · Tr.
 Eigen::Isometry3d lidarPoseFromCameraPose(const Eigen::Isometry3d& P_world_cam0, const Eigen::Isometry3d& T_cam0_velo);

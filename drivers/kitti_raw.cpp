@@ -15,15 +15,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-bool isDir(const fs::path& p) {
-  std::error_code ec;
-  return fs::is_directory(p, ec);
-}
-bool isFile(const fs::path& p) {
-  std::error_code ec;
-  return fs::is_regular_file(p, ec);
-}
-
 /// The date folder above DATE/DATE_drive_NNNN_sync, where the day's calib_*.txt live.
 fs::path dateFolder(const fs::path& drive_dir) {
   fs::path drive = fs::absolute(drive_dir).lexically_normal();
@@ -41,7 +32,7 @@ struct RawEntry {
 };
 
 std::vector<RawEntry> listEntries(const fs::path& image_dir, const fs::path& scan_dir) {
-  const bool has_images = isDir(image_dir), has_scans = isDir(scan_dir);
+  const bool has_images = isDirectory(image_dir), has_scans = isDirectory(scan_dir);
   const std::vector<FrameFile> images = has_images ? listFrameFiles(image_dir, ".png") : std::vector<FrameFile>{};
   const std::vector<FrameFile> scans = has_scans ? listFrameFiles(scan_dir, ".bin") : std::vector<FrameFile>{};
   if (has_images && has_scans) requireSameStems(images, image_dir, scans, scan_dir);
@@ -62,7 +53,7 @@ std::vector<RawEntry> listEntries(const fs::path& image_dir, const fs::path& sca
 void assignStamps(const fs::path& drive_dir, std::vector<RawEntry>* entries) {
   for (const char* folder : {"image_02", "velodyne_points", "oxts"}) {
     const fs::path file = drive_dir / folder / "timestamps.txt";
-    if (!isFile(file)) continue;
+    if (!isRegularFile(file)) continue;
     const std::vector<std::int64_t> stamps = readKittiTimestamps(file);
     for (RawEntry& e : *entries) {
       if (e.number >= stamps.size())
@@ -105,9 +96,7 @@ class KittiRawSource final : public FrameSource {
 
  private:
   const RawEntry& entry(std::size_t i) const {
-    if (i >= entries_.size())
-      throw Error(ErrorKind::kNotFound, info_.path,
-                  "frame " + std::to_string(i) + " out of range (" + std::to_string(entries_.size()) + " frames)");
+    requireFrameIndex(i, entries_.size(), info_.path);
     return entries_[i];
   }
 
@@ -144,7 +133,7 @@ Eigen::Isometry3d readKittiImuToVelo(const fs::path& imu_to_velo_file) {
 }
 
 bool isKittiRawDrive(const fs::path& dir) {
-  return isDir(dir / "image_02" / "data") || isDir(dir / "velodyne_points" / "data");
+  return isDirectory(dir / "image_02" / "data") || isDirectory(dir / "velodyne_points" / "data");
 }
 
 std::unique_ptr<FrameSource> openKittiRaw(const fs::path& drive_dir, const OpenOptions& options) {
@@ -160,13 +149,13 @@ std::unique_ptr<FrameSource> openKittiRaw(const fs::path& drive_dir, const OpenO
   KittiRawCalibration calibration;
   // A scan-only drive is usable without the camera calibration; with images it is required.
   const bool has_camera_calibration =
-      isFile(date_dir / "calib_cam_to_cam.txt") || (options.calib_dir && isFile(fs::path(*options.calib_dir) / "calib_cam_to_cam.txt"));
+      isRegularFile(date_dir / "calib_cam_to_cam.txt") || (options.calib_dir && isRegularFile(fs::path(*options.calib_dir) / "calib_cam_to_cam.txt"));
   if (has_images || has_camera_calibration)
     calibration = readKittiRawCalibration(calibFile("calib_cam_to_cam.txt"), calibFile("calib_velo_to_cam.txt"));
   applyCalibrationOverride(options.extrinsic_file, &calibration.camera, &calibration.T_camera_lidar);
 
   assignStamps(drive_dir, &entries);
-  const bool has_oxts = isDir(oxts_dir / "data");
+  const bool has_oxts = isDirectory(oxts_dir / "data");
   if (has_oxts) {
     std::vector<std::size_t> numbers;
     for (const RawEntry& e : entries) numbers.push_back(e.number);

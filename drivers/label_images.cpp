@@ -18,17 +18,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-bool isDir(const fs::path& p) {
-  std::error_code ec;
-  return fs::is_directory(p, ec);
-}
-bool isFile(const fs::path& p) {
-  std::error_code ec;
-  return fs::is_regular_file(p, ec);
-}
-
-ClassId node(const char* name) { return ClassSet::defaultSet().find(name).value_or(kIgnored); }
-
 enum class LabelEncoding { kCamvidIds, kPalette };
 
 struct LabelledImage {
@@ -81,9 +70,7 @@ class LabelImageSource final : public FrameSource {
 
  private:
   const LabelledImage& entry(std::size_t i) const {
-    if (i >= entries_.size())
-      throw Error(ErrorKind::kNotFound, info_.path,
-                  "frame " + std::to_string(i) + " out of range (" + std::to_string(entries_.size()) + " frames)");
+    requireFrameIndex(i, entries_.size(), info_.path);
     return entries_[i];
   }
 
@@ -121,30 +108,6 @@ void pairImages(const fs::path& image_dir, const fs::path& label_dir, const std:
 }
 
 }  // namespace
-
-std::optional<ClassId> camvidClass(int camvid_id) {
-  static const std::array<ClassId, 12> table = {
-      kIgnored,        node("wall"),    kIgnored, node("tarmac"), node("pavement"), node("foliage"),
-      kIgnored,        kIgnored,        node("vehicle"), kIgnored, kIgnored,        kIgnored};
-  if (camvid_id < 0 || camvid_id >= static_cast<int>(table.size())) return std::nullopt;
-  return table[static_cast<std::size_t>(camvid_id)];
-}
-
-std::optional<ClassId> camvidPaletteClass(const Rgb& c) {
-  struct Entry {
-    Rgb color;
-    ClassId id;
-  };
-  static const std::array<Entry, 12> palette = {{
-      {{128, 64, 128}, node("tarmac")},  {{0, 0, 192}, node("pavement")}, {{128, 0, 0}, node("wall")},
-      {{128, 128, 0}, node("foliage")},  {{64, 0, 128}, node("vehicle")},  {{0, 0, 0}, kIgnored},
-      {{64, 64, 128}, kIgnored},         {{192, 192, 128}, kIgnored},      {{192, 128, 128}, kIgnored},
-      {{128, 128, 128}, kIgnored},       {{64, 64, 0}, kIgnored},          {{0, 128, 192}, kIgnored},
-  }};
-  for (const Entry& e : palette)
-    if (e.color == c) return e.id;
-  return std::nullopt;
-}
 
 cv::Mat classImageFromCamvidIds(const cv::Mat& ids, const std::string& where) {
   CV_Assert(ids.type() == CV_8UC1);
@@ -187,11 +150,11 @@ cv::Mat classImageFromPalette(const cv::Mat& color_bgr, const std::string& where
 fs::path findCamvidRoot(const fs::path& path) {
   for (const fs::path& candidate : {path, path / "CamVid"})
     for (const char* split : {"train", "val", "test"})
-      if (isDir(candidate / split) && isDir(candidate / (std::string(split) + "annot"))) return candidate;
+      if (isDirectory(candidate / split) && isDirectory(candidate / (std::string(split) + "annot"))) return candidate;
   return {};
 }
 
-bool isLabelImageLayout(const fs::path& path) { return isDir(path / "gt_label") && isDir(path / "sequences"); }
+bool isLabelImageLayout(const fs::path& path) { return isDirectory(path / "gt_label") && isDirectory(path / "sequences"); }
 
 std::unique_ptr<FrameSource> openCamvid(const fs::path& path, const OpenOptions& options) {
   const fs::path root = findCamvidRoot(path);
@@ -199,9 +162,9 @@ std::unique_ptr<FrameSource> openCamvid(const fs::path& path, const OpenOptions&
   std::vector<LabelledImage> entries;
   for (const char* split : {"train", "val", "test"}) {
     const fs::path images = root / split, labels = root / (std::string(split) + "annot");
-    if (isDir(images) != isDir(labels))
-      throw Error(ErrorKind::kCorrupt, (isDir(images) ? labels : images).string(), "missing (CamVid splits come in image / annot pairs)");
-    if (isDir(images)) pairImages(images, labels, std::string(split) + "/", /*labels_may_be_sparse=*/false, &entries);
+    if (isDirectory(images) != isDirectory(labels))
+      throw Error(ErrorKind::kCorrupt, (isDirectory(images) ? labels : images).string(), "missing (CamVid splits come in image / annot pairs)");
+    if (isDirectory(images)) pairImages(images, labels, std::string(split) + "/", /*labels_may_be_sparse=*/false, &entries);
   }
   if (entries.empty()) throw Error(ErrorKind::kCorrupt, root.string(), "CamVid folder holds no images");
   std::optional<CameraModel> camera;
@@ -237,10 +200,10 @@ std::unique_ptr<FrameSource> openLabelImages(const fs::path& path, const OpenOpt
     char sequence_name[16];
     std::snprintf(sequence_name, sizeof sequence_name, "%02d", std::stoi(match[1].str().substr(0, 6)));
     const fs::path sequence = path / "sequences" / sequence_name;
-    if (!isDir(sequence / "image_2"))
+    if (!isDirectory(sequence / "image_2"))
       throw Error(ErrorKind::kNotFound, (sequence / "image_2").string(), "image folder for labels " + label_dir.path.string() + " not found");
     pairImages(sequence / "image_2", label_dir.path, std::string(sequence_name) + "/", /*labels_may_be_sparse=*/true, &entries);
-    if (!camera && (isFile(sequence / "calib.txt") || options.calib_dir)) {
+    if (!camera && (isRegularFile(sequence / "calib.txt") || options.calib_dir)) {
       const KittiCalibFile calib = KittiCalibFile::read(findCalibrationFile("calib.txt", options.calib_dir, sequence));
       const SplitProjection P2 = splitProjection(calib.matrix3x4("P2"), calib.sourceName() + " [P2]");
       camera = CameraModel{};

@@ -25,16 +25,10 @@
 #include <memory>
 #include <optional>
 
+#include "drivers/label_maps.hpp"
 #include "drivers/source.hpp"
-#include "pipeline/class_set.hpp"
 
 namespace semmap {
-
-/// CamVid (SegNet 11-class) id → our node; std::nullopt for values outside 0..11.
-std::optional<ClassId> camvidClass(int camvid_id);
-/// CamVid palette colour → our node (kIgnored for known colours we do not model); std::nullopt
-/// for colours outside the palette listed above.
-std::optional<ClassId> camvidPaletteClass(const Rgb& color);
 
 /// Converts a label-id image (CV_8UC1) / a colour label image (CV_8UC3, BGR) to ClassId values.
 /// kCorrupt naming `where` and the first offending pixel for values / colours not in the tables.

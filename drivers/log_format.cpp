@@ -8,6 +8,7 @@
 #include <system_error>
 #include <vector>
 
+#include "drivers/dataset_files.hpp"
 #include "pipeline/error.hpp"
 
 namespace semmap {
@@ -339,9 +340,7 @@ class SemmapLogSource final : public FrameSource {
   const SourceInfo& info() const override { return info_; }
 
   Frame frame(std::size_t i) const override {
-    if (i >= frames_.size())
-      throw Error(ErrorKind::kNotFound, path_.string(),
-                  "frame " + std::to_string(i) + " out of range (" + std::to_string(frames_.size()) + " frames)");
+    requireFrameIndex(i, frames_.size(), path_.string());
     LogFile file(path_);  // one stream per call: frame() may run on several threads at once
     return readFrameRecord(file, frames_[i], i);
   }
@@ -353,21 +352,6 @@ class SemmapLogSource final : public FrameSource {
 };
 
 }  // namespace
-
-std::uint32_t crc32(std::span<const std::uint8_t> bytes, std::uint32_t crc) {
-  static const auto table = [] {
-    std::array<std::uint32_t, 256> t{};
-    for (std::uint32_t i = 0; i < 256; ++i) {
-      std::uint32_t c = i;
-      for (int k = 0; k < 8; ++k) c = (c & 1u) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
-      t[i] = c;
-    }
-    return t;
-  }();
-  crc = ~crc;
-  for (const std::uint8_t b : bytes) crc = table[(crc ^ b) & 0xFFu] ^ (crc >> 8);
-  return ~crc;
-}
 
 bool isSemmapLog(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);

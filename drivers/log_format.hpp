@@ -10,12 +10,10 @@
 #include <span>
 #include <string>
 
+#include "drivers/crc32.hpp"
 #include "drivers/source.hpp"
 
 namespace semmap {
-
-/// CRC-32 (IEEE 802.3 / zlib polynomial 0xEDB88320) of `bytes`, continuing from `crc`.
-std::uint32_t crc32(std::span<const std::uint8_t> bytes, std::uint32_t crc = 0);
 
 /// True when the file at `path` starts with the semmap log magic.
 bool isSemmapLog(const std::filesystem::path& path);

@@ -10,6 +10,11 @@
 
 #include <algorithm>
 #include <cctype>
+#include <charconv>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <vector>
 #include <cmath>
 #include <cstring>
 #include <mutex>
@@ -114,6 +119,133 @@ PointMatrix toPointMatrix(const pcl::PCLPointCloud2& cloud, const std::string& w
   return points;
 }
 
+// ---- header checks ------------------------------------------------------------------------
+// PCL's readers trust their input: a garbage PCD can crash pcl::io::loadPCDFile. We parse and
+// check the header ourselves first and hand PCL only files whose header is consistent and whose
+// body is as long as the header announces.
+
+constexpr std::size_t kMaxHeaderBytes = 64 * 1024;
+
+struct HeaderText {
+  std::vector<std::string> lines;
+  std::size_t body_offset = 0;  // first byte after the header
+};
+
+/// Reads header lines until `last_key` (PCD: DATA, PLY: end_header); kCorrupt on binary junk.
+HeaderText readHeaderLines(const std::vector<char>& head, const std::string& last_key, const std::string& where) {
+  HeaderText header;
+  std::size_t start = 0;
+  while (start < head.size()) {
+    const auto end = std::find(head.begin() + static_cast<long>(start), head.end(), '\n');
+    if (end == head.end()) break;
+    std::string line(head.begin() + static_cast<long>(start), end);
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    for (const char c : line)
+      if ((c < 32 && c != '\t') || c == 127)
+        throw Error(ErrorKind::kCorrupt, where, "header holds binary data (not a point cloud file)");
+    start = static_cast<std::size_t>(end - head.begin()) + 1;
+    header.lines.push_back(line);
+    if (line.rfind(last_key, 0) == 0) {
+      header.body_offset = start;
+      return header;
+    }
+  }
+  throw Error(ErrorKind::kCorrupt, where, "no '" + last_key + "' line in the first 64 KiB: truncated or not a point cloud");
+}
+
+std::vector<std::string> tokens(const std::string& line) {
+  std::istringstream in(line);
+  std::vector<std::string> out;
+  for (std::string t; in >> t;) out.push_back(t);
+  return out;
+}
+
+std::size_t toCount(const std::string& text, const std::string& where, const std::string& key) {
+  std::size_t value = 0;
+  const auto [end, err] = std::from_chars(text.data(), text.data() + text.size(), value);
+  if (err != std::errc() || end != text.data() + text.size())
+    throw Error(ErrorKind::kCorrupt, where, key + ": '" + text + "' is not a non-negative whole number");
+  return value;
+}
+
+void checkPcdHeader(const std::vector<char>& head, std::uintmax_t file_size, const std::string& where) {
+  const HeaderText header = readHeaderLines(head, "DATA", where);
+  std::map<std::string, std::vector<std::string>> keys;
+  for (const std::string& line : header.lines) {
+    const auto t = tokens(line);
+    if (t.empty() || t[0][0] == '#') continue;
+    keys[t[0]] = std::vector<std::string>(t.begin() + 1, t.end());
+  }
+  for (const char* key : {"FIELDS", "SIZE", "TYPE", "WIDTH", "HEIGHT", "POINTS", "DATA"})
+    if (!keys.count(key)) throw Error(ErrorKind::kCorrupt, where, std::string("PCD header lacks ") + key);
+  const std::size_t fields = keys["FIELDS"].size();
+  std::vector<std::string> counts = keys.count("COUNT") ? keys["COUNT"] : std::vector<std::string>(fields, "1");
+  if (fields == 0 || keys["SIZE"].size() != fields || keys["TYPE"].size() != fields || counts.size() != fields)
+    throw Error(ErrorKind::kCorrupt, where, "PCD header: FIELDS, SIZE, TYPE and COUNT disagree in length");
+  std::size_t point_bytes = 0;
+  for (std::size_t i = 0; i < fields; ++i) {
+    const std::size_t size = toCount(keys["SIZE"][i], where, "SIZE");
+    const std::string& type = keys["TYPE"][i];
+    if ((size != 1 && size != 2 && size != 4 && size != 8) || (type != "I" && type != "U" && type != "F") ||
+        (type == "F" && size < 4))
+      throw Error(ErrorKind::kCorrupt, where, "PCD header: unsupported field type " + type + keys["SIZE"][i]);
+    const std::size_t count = toCount(counts[i], where, "COUNT");
+    if (count == 0 || count > 4096) throw Error(ErrorKind::kCorrupt, where, "PCD header: COUNT out of range");
+    point_bytes += size * count;
+  }
+  const std::size_t width = toCount(keys["WIDTH"].at(0), where, "WIDTH"), height = toCount(keys["HEIGHT"].at(0), where, "HEIGHT"),
+                    points = toCount(keys["POINTS"].at(0), where, "POINTS");
+  if (height == 0 || width > (std::size_t{1} << 32) / height || width * height != points)
+    throw Error(ErrorKind::kCorrupt, where, "PCD header: WIDTH × HEIGHT differs from POINTS");
+  const std::string data = keys["DATA"].empty() ? "" : keys["DATA"][0];
+  const std::uintmax_t body = file_size - header.body_offset;
+  if (data == "binary") {
+    if (body < static_cast<std::uintmax_t>(points) * point_bytes)
+      throw Error(ErrorKind::kCorrupt, where,
+                  "PCD body holds " + std::to_string(body) + " bytes but the header announces " +
+                      std::to_string(points * point_bytes) + " (truncated)");
+  } else if (data == "binary_compressed") {
+    std::uint32_t sizes[2] = {0, 0};
+    if (body < sizeof sizes || header.body_offset + sizeof sizes > head.size())
+      throw Error(ErrorKind::kCorrupt, where, "PCD compressed body truncated");
+    std::memcpy(sizes, head.data() + header.body_offset, sizeof sizes);
+    if (sizes[0] > body - sizeof sizes || sizes[1] != points * point_bytes)
+      throw Error(ErrorKind::kCorrupt, where, "PCD compressed body sizes are inconsistent (truncated or corrupt)");
+  } else if (data != "ascii") {
+    throw Error(ErrorKind::kCorrupt, where, "PCD header: DATA must be ascii, binary or binary_compressed");
+  }
+}
+
+void checkPlyHeader(const std::vector<char>& head, const std::string& where) {
+  if (head.size() < 4 || std::string(head.begin(), head.begin() + 3) != "ply")
+    throw Error(ErrorKind::kCorrupt, where, "not a PLY file (no 'ply' magic)");
+  const HeaderText header = readHeaderLines(head, "end_header", where);
+  bool has_format = false;
+  for (const std::string& line : header.lines) {
+    const auto t = tokens(line);
+    if (t.size() >= 2 && t[0] == "format") {
+      has_format = t[1] == "ascii" || t[1] == "binary_little_endian" || t[1] == "binary_big_endian";
+      if (!has_format) throw Error(ErrorKind::kCorrupt, where, "PLY header: unknown format '" + t[1] + "'");
+    }
+    if (t.size() >= 3 && t[0] == "element") toCount(t[2], where, "element " + t[1]);
+  }
+  if (!has_format) throw Error(ErrorKind::kCorrupt, where, "PLY header lacks its format line");
+}
+
+void checkHeader(const fs::path& path, CloudFormat format) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(ErrorKind::kIo, path.string(), "cannot open for reading");
+  std::vector<char> head(kMaxHeaderBytes);
+  in.read(head.data(), static_cast<std::streamsize>(head.size()));
+  head.resize(static_cast<std::size_t>(in.gcount()));
+  std::error_code ec;
+  const std::uintmax_t size = fs::file_size(path, ec);
+  if (format == CloudFormat::kPcd)
+    checkPcdHeader(head, size, path.string());
+  else
+    checkPlyHeader(head, path.string());
+}
+
 }  // namespace
 
 PointMatrix loadPointCloud(const fs::path& path) {
@@ -121,6 +253,7 @@ PointMatrix loadPointCloud(const fs::path& path) {
   std::error_code ec;
   if (!fs::is_regular_file(path, ec)) throw Error(ErrorKind::kNotFound, path.string(), "file not found");
   if (fs::file_size(path, ec) == 0) throw Error(ErrorKind::kCorrupt, path.string(), "point cloud file is empty");
+  checkHeader(path, format);
   silencePcl();
   pcl::PCLPointCloud2 cloud;
   int status = -1;

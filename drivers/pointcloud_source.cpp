@@ -15,11 +15,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-bool isFile(const fs::path& p) {
-  std::error_code ec;
-  return fs::is_regular_file(p, ec);
-}
-
 std::string lowerExtension(const fs::path& p) {
   std::string ext = p.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
@@ -28,7 +23,7 @@ std::string lowerExtension(const fs::path& p) {
 
 bool isCloudFile(const fs::path& p) {
   const std::string ext = lowerExtension(p);
-  return isFile(p) && (ext == ".pcd" || ext == ".ply");
+  return isRegularFile(p) && (ext == ".pcd" || ext == ".ply");
 }
 
 std::vector<fs::path> cloudFilesIn(const fs::path& dir) {
@@ -52,11 +47,11 @@ fs::path calibrationFor(const fs::path& cloud, const OpenOptions& options) {
   dirs.push_back(cloud.parent_path().empty() ? fs::path(".") : cloud.parent_path());
   for (const fs::path& dir : dirs) {
     const fs::path same_stem = dir / (cloud.stem().string() + ".calib");
-    if (isFile(same_stem)) return same_stem;
+    if (isRegularFile(same_stem)) return same_stem;
     std::vector<fs::path> any;
     std::error_code ec;
     for (const auto& entry : fs::directory_iterator(dir, ec))
-      if (isFile(entry.path()) && entry.path().extension() == ".calib") any.push_back(entry.path());
+      if (isRegularFile(entry.path()) && entry.path().extension() == ".calib") any.push_back(entry.path());
     if (any.size() == 1) return any.front();
     if (any.size() > 1)
       throw Error(ErrorKind::kCorrupt, dir.string(),
@@ -74,7 +69,7 @@ CloudEntry makeEntry(const fs::path& cloud, const OpenOptions& options) {
   CloudEntry e;
   e.cloud = cloud;
   const fs::path image = fs::path(cloud).replace_extension(".png");
-  if (isFile(image)) e.image = image;
+  if (isRegularFile(image)) e.image = image;
   if (options.extrinsic_file) {
     e.calibration = readCalibrationFile(*options.extrinsic_file);
   } else if (const fs::path calib = calibrationFor(cloud, options); !calib.empty()) {
@@ -117,9 +112,7 @@ class PointCloudSource final : public FrameSource {
 
  private:
   const CloudEntry& entry(std::size_t i) const {
-    if (i >= entries_.size())
-      throw Error(ErrorKind::kNotFound, info_.path,
-                  "frame " + std::to_string(i) + " out of range (" + std::to_string(entries_.size()) + " frames)");
+    requireFrameIndex(i, entries_.size(), info_.path);
     return entries_[i];
   }
 

@@ -11,17 +11,13 @@
 #include "drivers/pointcloud_source.hpp"
 #include "drivers/sim/street.hpp"
 #include "drivers/sim/target.hpp"
+#include "drivers/dataset_files.hpp"
 #include "pipeline/error.hpp"
 
 namespace semmap {
 namespace fs = std::filesystem;
 
 namespace {
-
-bool isDir(const fs::path& p) {
-  std::error_code ec;
-  return fs::is_directory(p, ec);
-}
 
 bool startsWith(const std::string& s, const char* prefix) { return s.rfind(prefix, 0) == 0; }
 
@@ -48,7 +44,7 @@ std::string detectFormat(const std::string& path) {
     if (isPointCloudPath(p)) return "pointcloud";
     return {};
   }
-  if (isDir(p)) return detectDirectory(p);
+  if (isDirectory(p)) return detectDirectory(p);
   return {};
 }
 

@@ -49,8 +49,6 @@ KdTree3f::KdTree3f(std::vector<Eigen::Vector3f> points) : points_(std::move(poin
   std::vector<Eigen::Vector3f> permuted(points_.size());
   for (std::uint32_t s = 0; s < original_.size(); ++s) permuted[s] = points_[original_[s]];
   points_ = std::move(permuted);
-  slot_of_.resize(original_.size());
-  for (std::uint32_t s = 0; s < original_.size(); ++s) slot_of_[original_[s]] = s;
 }
 
 void KdTree3f::build(std::uint32_t lo, std::uint32_t hi, int depth) {

@@ -18,8 +18,6 @@ class KdTree3f {
 
   std::size_t size() const { return points_.size(); }
   bool empty() const { return points_.empty(); }
-  /// Original index of the point stored at slot `slot` (results carry original indices).
-  const Eigen::Vector3f& point(std::uint32_t original) const { return points_[slot_of_[original]]; }
 
   /// Up to k points nearest to q within max_distance, nearest first, as (original index,
   /// squared distance). `accept` (may be empty) filters candidates by original index.
@@ -29,13 +27,12 @@ class KdTree3f {
   void radius(const Eigen::Vector3f& q, float radius, const std::function<void(std::uint32_t, float)>& visit) const;
 
   std::size_t memoryBytes() const {
-    return points_.capacity() * sizeof(Eigen::Vector3f) + (original_.capacity() + slot_of_.capacity()) * 4;
+    return points_.capacity() * sizeof(Eigen::Vector3f) + original_.capacity() * 4;
   }
 
  private:
   std::vector<Eigen::Vector3f> points_;  // permuted into implicit-tree order
   std::vector<std::uint32_t> original_;  // slot → original index
-  std::vector<std::uint32_t> slot_of_;   // original index → slot
   void build(std::uint32_t lo, std::uint32_t hi, int depth);
 };
 

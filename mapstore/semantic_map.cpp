@@ -161,7 +161,7 @@ class SemanticMapImpl final : public SemanticMap {
     return store_->tilesIn(box);
   }
   LeafMask maskOf(ClassId node) const;
-  VoxelHit hitOf(const IndexedVoxel& v, const LeafMask& mask, double distance) const;
+  VoxelHit hitOf(const VoxelIndex& index, const ClassBelief& belief, const LeafMask& mask, double distance) const;
 };
 
 StoredMeta metaFor(const MapOptions& o, const ClassSet& classes) {
@@ -403,13 +403,14 @@ LeafMask SemanticMapImpl::maskOf(ClassId node) const {
   return m;
 }
 
-VoxelHit SemanticMapImpl::hitOf(const IndexedVoxel& v, const LeafMask& mask, double distance) const {
+VoxelHit SemanticMapImpl::hitOf(const VoxelIndex& index, const ClassBelief& belief, const LeafMask& mask,
+                                double distance) const {
   VoxelHit h;
-  h.enu = grid_.centre(v.index);
+  h.enu = grid_.centre(index);
   h.wgs84 = geo_->toWgs84(h.enu);
-  h.cls = specificClass(v.belief, classes_);
-  h.confidence = static_cast<float>(confidenceOf(v.belief, mask, num_classes_));
-  h.observations = v.belief.observations;
+  h.cls = specificClass(belief, classes_);
+  h.confidence = static_cast<float>(confidenceOf(belief, mask, num_classes_));
+  h.observations = belief.observations;
   h.distance_m = distance;
   return h;
 }
@@ -447,7 +448,7 @@ std::vector<VoxelHit> SemanticMapImpl::nearest(const NearestQuery& q) const {
       const auto& voxels = idx->voxels[c];
       std::function<bool(std::uint32_t)> accept;
       if (q.min_confidence > 0)
-        accept = [&](std::uint32_t i) { return confidenceOf(voxels[i].belief, mask, num_classes_) >= q.min_confidence; };
+        accept = [&](std::uint32_t i) { return confidenceOf(voxels[i].belief(), mask, num_classes_) >= q.min_confidence; };
       const double bound_now = best.size() < k ? q.max_distance_m : best.back().d;
       for (const auto& [i, d2] : idx->trees[c].nearest(local, k, static_cast<float>(bound_now), accept)) {
         // Distances in double from the exact voxel centre (the KD-tree's float is only a filter).
@@ -463,7 +464,7 @@ std::vector<VoxelHit> SemanticMapImpl::nearest(const NearestQuery& q) const {
   }
   std::vector<VoxelHit> hits;
   hits.reserve(best.size());
-  for (const auto& c : best) hits.push_back(hitOf(c.v, mask, c.d));
+  for (const auto& c : best) hits.push_back(hitOf(c.v.index, c.v.belief(), mask, c.d));
   return hits;
 }
 
@@ -480,7 +481,7 @@ void SemanticMapImpl::forEachVoxel(const Eigen::AlignedBox3d& box_enu,
     for (const auto& voxels : idx->voxels)
       for (const auto& v : voxels) {
         const Eigen::Vector3d c = grid_.centre(v.index);
-        if (box.contains(c)) visit(MapVoxel{v.index, c, v.belief, v.occupancy});
+        if (box.contains(c)) visit(MapVoxel{v.index, c, v.belief(), v.occupancy()});
       }
   }
 }
@@ -504,7 +505,7 @@ std::vector<VoxelHit> SemanticMapImpl::box(const BoxQuery& q) const {
   for (std::size_t i = q.offset; i < found.size() && hits.size() < q.limit; ++i) {
     const MapVoxel& v = found[i].second;
     const LeafMask own = mask ? *mask : maskOf(specificClass(v.belief, classes_));
-    hits.push_back(hitOf(IndexedVoxel{v.index, v.belief, v.occupancy}, own, 0.0));
+    hits.push_back(hitOf(v.index, v.belief, own, 0.0));
   }
   return hits;
 }
@@ -526,7 +527,7 @@ PlaceDescription SemanticMapImpl::describe(const Eigen::Vector3d& at, double rad
       const Eigen::Vector3f local = (at - t->origin()).cast<float>();
       for (std::size_t c = 0; c < num_classes_; ++c)
         idx->trees[c].radius(local, static_cast<float>(radius_m), [&](std::uint32_t i, float) {
-          ++counts[specificClass(idx->voxels[c][i].belief, classes_).value];
+          ++counts[specificClass(idx->voxels[c][i].belief(), classes_).value];
         });
     }
   }
@@ -553,8 +554,7 @@ std::optional<VoxelHit> SemanticMapImpl::voxelAt(const Eigen::Vector3d& enu) con
   const SemanticOcTreeNode* node = t->tree().search(grid_.localKey(g, t->key()));
   if (!node || !node->belief().observed() || !t->tree().isNodeOccupied(node)) return std::nullopt;
   const LeafMask own = maskOf(specificClass(node->belief(), classes_));
-  return hitOf(IndexedVoxel{g, node->belief(), static_cast<float>(node->getOccupancy())}, own,
-               (grid_.centre(g) - enu).norm());
+  return hitOf(g, node->belief(), own, (grid_.centre(g) - enu).norm());
 }
 
 Costmap SemanticMapImpl::costmap(const CostmapRequest& req) const {

@@ -137,6 +137,7 @@ MapStore::MapStore(const std::string& path, const StoredMeta* create_meta) : pat
     if (version < kSchemaVersion) migrate(db, version);
   }
   db.exec("PRAGMA synchronous=NORMAL");
+  db.exec("PRAGMA journal_size_limit=67108864");  // the WAL shrinks back to 64 MB after checkpoints
   db.exec("PRAGMA foreign_keys=ON");
   readMeta(db);
   reader_ = std::make_unique<sql::Database>(path, sql::Database::Mode::kReadWrite);

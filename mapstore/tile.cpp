@@ -73,6 +73,10 @@ void Tile::restore(std::span<const std::uint8_t> blob, const std::string& where)
 }
 
 std::vector<std::uint8_t> Tile::serialise() {
+  {
+    std::lock_guard lock(index_mutex_);
+    index_.reset();  // pruning deletes leaves the index points to
+  }
   tree_->updateInnerOccupancy();
   tree_->prune();
   std::ostringstream out;
@@ -144,7 +148,7 @@ std::shared_ptr<const TileIndex> Tile::index(std::size_t num_classes) const {
   forEachLabelled([&](const VoxelIndex& g, const SemanticOcTreeNode& node) {
     const ClassId c = node.belief().best();
     if (c.value < num_classes)
-      idx->voxels[c.value].push_back({g, node.belief(), static_cast<float>(node.getOccupancy())});
+      idx->voxels[c.value].push_back({g, &node});
   });
   idx->trees.reserve(num_classes);
   for (const auto& vs : idx->voxels) {
@@ -161,7 +165,7 @@ std::vector<std::int64_t> Tile::classCounts(const ClassSet& classes) const {
   std::vector<std::int64_t> counts(classes.size(), 0);
   const auto idx = index(classes.numLeaves());
   for (const auto& voxels : idx->voxels)
-    for (const auto& v : voxels) ++counts[specificClass(v.belief, classes).value];
+    for (const auto& v : voxels) ++counts[specificClass(v.belief(), classes).value];
   return counts;
 }
 

@@ -20,11 +20,14 @@
 
 namespace semmap {
 
-/// A labelled, occupied voxel as queries see it.
+/// A labelled, occupied voxel as queries see it: 20 bytes. `node` points into the tile's tree
+/// and stays valid as long as the index does (any change to the tree drops the index, and
+/// changes happen only under the map's exclusive lock, which no reader holds).
 struct IndexedVoxel {
-  VoxelIndex index;   // global voxel index
-  ClassBelief belief;
-  float occupancy = 0;  // probability
+  VoxelIndex index;  // global voxel index
+  const SemanticOcTreeNode* node = nullptr;
+  const ClassBelief& belief() const { return node->belief(); }
+  float occupancy() const { return static_cast<float>(node->getOccupancy()); }
 };
 
 /// Per leaf class: the tile's labelled voxels whose arg-max is that class, and a KD-tree over

@@ -47,4 +47,5 @@ target_sources(semmap_pipeline PRIVATE
   calib/target_calibration.cpp
   calib/extrinsic_error.cpp
   calib/edge_alignment.cpp
+  calib/drift_refine.cpp
 )

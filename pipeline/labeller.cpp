@@ -130,10 +130,22 @@ struct ImageWork {
   double segmentation_ms = 0, appearance_ms = 0;
 };
 
-ImageWork imageWork(const Frame& frame, const LabellerOptions& o) {
+/// The image region the POIs reach, with a margin so that the segments they fall in are whole
+/// near the region's edge; empty when there is no POI.
+cv::Rect poiRegion(const ProjectedPoints& poi, const cv::Size& image) {
+  if (poi.size() == 0) return {};
+  Eigen::Vector2f lo = poi.uv_px.front(), hi = lo;
+  for (const auto& uv : poi.uv_px) lo = lo.cwiseMin(uv), hi = hi.cwiseMax(uv);
+  constexpr int kMarginPx = 16;
+  const cv::Point tl(static_cast<int>(std::floor(lo.x())) - kMarginPx, static_cast<int>(std::floor(lo.y())) - kMarginPx);
+  const cv::Point br(static_cast<int>(std::ceil(hi.x())) + kMarginPx + 1, static_cast<int>(std::ceil(hi.y())) + kMarginPx + 1);
+  return cv::Rect(tl, br) & cv::Rect(cv::Point(0, 0), image);
+}
+
+ImageWork imageWork(const Frame& frame, const cv::Rect& region, const LabellerOptions& o) {
   ImageWork w;
   auto start = Clock::now();
-  if (o.vote) w.segments = segmentImage(frame.image_bgr, o.segmentation);
+  if (o.vote && !region.empty()) w.segments = segmentImage(frame.image_bgr, o.segmentation, region);
   w.segmentation_ms = msSince(start);
   start = Clock::now();
   w.appearance = prepareAppearanceImage(frame.image_bgr);
@@ -241,6 +253,7 @@ LabellerOptions LabellerOptions::paperExact() {
   o.classify.kernel = ClassifyOptions::Kernel::kExact;
   o.vote = true;
   o.vote_within_ground_branch = false;
+  o.segment_poi_region = false;
   return o;
 }
 
@@ -291,23 +304,28 @@ LabelledScan Labeller::Impl::labelWithImage(const Frame& frame) const {
   const LabellerOptions& o = options;
   StageClock clock;
 
-  // Image segmentation and the HSV planes need only the image: with two threads they run while
-  // the planes are segmented (the two most expensive stages, cf. Table 8).
-  std::future<ImageWork> image_future;
-  if (o.threads >= 2) image_future = std::async(std::launch::async, [&frame, &o] { return imageWork(frame, o); });
-
   const Cloud cloud = clock.time("feature_extraction", [&] { return cloudForPlanes(frame, o); });
-  const PlaneSegmentation planes =
-      clock.time("plane_segmentation", [&] { return segmentPlanes(cloud.points, o.planes); });
   const ProjectedPoints poi = clock.time("feature_extraction", [&] {
     return projectToImage(cloud.points, frame.camera, frame.T_camera_lidar, o.projection);
   });
+
+  // Image segmentation (of the region the POIs reach) and the HSV planes need only the image:
+  // with two threads they run while the planes are segmented (the two most expensive stages,
+  // cf. Table 8).
+  const cv::Rect region = o.segment_poi_region ? poiRegion(poi, frame.image_bgr.size())
+                                               : cv::Rect(cv::Point(0, 0), frame.image_bgr.size());
+  std::future<ImageWork> image_future;
+  if (o.threads >= 2)
+    image_future = std::async(std::launch::async, [&frame, &o, region] { return imageWork(frame, region, o); });
+
+  const PlaneSegmentation planes =
+      clock.time("plane_segmentation", [&] { return segmentPlanes(cloud.points, o.planes); });
   const FeatureMatrix poi_geometry =
       clock.time("feature_extraction", [&] { return geometryOfPoi(cloud, planes, poi, o.planes); });
   const std::vector<std::uint8_t> poi_ground =
       clock.time("classification", [&] { return groundSplit(*model, poi_geometry); });
 
-  const ImageWork image = o.threads >= 2 ? image_future.get() : imageWork(frame, o);
+  const ImageWork image = o.threads >= 2 ? image_future.get() : imageWork(frame, region, o);
   clock.add("image_segmentation", image.segmentation_ms);
   clock.add("feature_extraction", image.appearance_ms);
 

@@ -21,13 +21,14 @@ struct LabellerOptions {
   ClassifyOptions classify;
 
   /// Cull to the frustum (plus cull_margin_m) *before* plane segmentation, so planes are
-  /// fitted to ~¼ of a 360° scan. The paper culls after (Fig. 7); patches at the image border
-  /// keep their neighbours through the margin.
+  /// fitted to less than half of a 360° scan. The paper culls after (Fig. 7); patches at the
+  /// image border keep their neighbours through the margin (docs/pipeline.md measures it).
   bool cull_before_planes = true;
-  /// 3D margin around the frustum kept for plane segmentation [m]; ≥ 2 cells.
+  /// 3D margin around the frustum kept for plane segmentation [m]; two cells by default.
   double cull_margin_m = 2.0;
-  /// Classify at most this many points per image segment (farthest-point sample) and let the
-  /// vote label the rest; ≤ 0 classifies every point (the paper).
+  /// Classify at most this many points per vote group (image segment × ground branch;
+  /// farthest-point sample in 3D) and let the vote label the rest; ≤ 0 classifies every point
+  /// (the paper). Unclassified points carry their group's mean posterior. Ignored without vote.
   int max_classified_per_segment = 12;
   /// Majority vote over image segments (Sec. 6.4). Off: point-wise labels, segment_id -1.
   bool vote = true;
@@ -36,11 +37,16 @@ struct LabellerOptions {
   /// that bleeds from a car's bumper into the road cannot relabel either. Off: eq. 5 over the
   /// whole segment, as the paper.
   bool vote_within_ground_branch = true;
-  /// Worker threads: 2 runs image segmentation concurrently with plane segmentation; 1 runs
-  /// every stage in the calling thread.
+  /// Segment only the image region the laser points reach (their bounding box + 16 px; on
+  /// KITTI the lidar misses the top of the image), not the whole image.
+  bool segment_poi_region = true;
+  /// Worker threads: 2 runs image segmentation (of the image region the laser points reach)
+  /// and the HSV conversion concurrently with plane segmentation; 1 runs every stage in the
+  /// calling thread. Results do not depend on it.
   int threads = 2;
 
-  /// The paper's method: no pre-cull, every point classified, exact kernel.
+  /// The paper's method: no pre-cull, every point classified, exact kernel, eq. 5 over whole
+  /// segments of the whole image.
   static LabellerOptions paperExact();
 
   /// True when every field (and every nested options struct) is valid; `why` names the field.

@@ -117,7 +117,7 @@ struct PlaneSegmentation {
 
 /// MLESAC plane fit to `points` (rows of `cloud` listed in `rows`), refined by PCA of the
 /// inliers (|residual| < 3 sigma). Returns false when fewer than 3 points or every sample was
-/// degenerate. `inliers` receives the inlier rows. Exposed for tests and the calibration code.
+/// degenerate. `inliers` receives the inlier rows. Exposed for tests and other plane fits.
 bool fitPlaneMlesac(const PointMatrix& cloud, const std::vector<std::uint32_t>& rows,
                     double sigma_m, double outlier_range_m, const PlaneOptions& options,
                     std::uint32_t seed, PlanePatch* plane, std::vector<std::uint32_t>* inliers);

@@ -87,6 +87,7 @@ cv::Mat plotRocCurves(const std::vector<std::pair<std::string, RocCurve>>& curve
     text(img, buf, px(0, k / 10.0) + cv::Point(-30, 4), 0.35);
   }
   text(img, "false positive rate", cv::Point(left + size / 2 - 60, top + size + 36), 0.4);
+  verticalText(img, "true positive rate", cv::Point(2, top + size / 2 + 60), 0.4);
   int row = 0;
   for (const auto& [name, roc] : curves) {
     cv::Scalar colour = kGrey;

@@ -24,17 +24,22 @@ struct SegmentationOptions {
 };
 
 struct ImageSegmentation {
-  /// CV_32S label image at `scale` × the input size; labels 0..num_segments-1.
+  /// CV_32S label image at `scale` × the segmented region's size; labels 0..num_segments-1.
   cv::Mat labels;
   int num_segments = 0;
   double scale = 1.0;
-  /// Segment of the full-resolution pixel uv (nearest label pixel; clamped at the border).
+  /// Top-left corner of the segmented region in the full image [px].
+  cv::Point origin_px{0, 0};
+  /// Segment of the full-resolution pixel uv (nearest label pixel; clamped to the region).
   /// Precondition: !labels.empty().
   std::int32_t segmentAt(const Eigen::Vector2f& uv_px) const;
 };
 
-/// Segments an 8-bit BGR image. Throws Error(kInvalidArgument, "image_bgr") when it is empty or
-/// not CV_8UC3. Precondition: options.isValid().
-ImageSegmentation segmentImage(const cv::Mat& image_bgr, const SegmentationOptions& options);
+/// Segments an 8-bit BGR image, or only its region `roi_px` when that is non-empty (the
+/// labeller segments just the rows and columns its laser points reach: on KITTI the lidar sees
+/// the lower ~¾ of the image). Throws Error(kInvalidArgument, "image_bgr") when the image is
+/// empty or not CV_8UC3. Preconditions: options.isValid(); roi_px inside the image.
+ImageSegmentation segmentImage(const cv::Mat& image_bgr, const SegmentationOptions& options,
+                               const cv::Rect& roi_px = cv::Rect());
 
 }  // namespace semmap

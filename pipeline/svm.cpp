@@ -141,7 +141,6 @@ DenseMatrix<double> kmeansCentres(const DenseMatrix<double>& points, const std::
     std::discrete_distribution<Eigen::Index> next(p.begin(), p.end());
     centres.row(c) = points.row(next(rng));
   }
-  const Eigen::VectorXd points_sq = points.rowwise().squaredNorm();
   for (int it = 0; it < iterations; ++it) {
     DenseMatrix<double> d2;
     const Eigen::VectorXd centres_sq = centres.rowwise().squaredNorm();
@@ -157,7 +156,6 @@ DenseMatrix<double> kmeansCentres(const DenseMatrix<double>& points, const std::
     for (int c = 0; c < k; ++c)
       if (mass[c] > 0) centres.row(c) = sum.row(c) / mass[c];  // empty clusters keep their centre
   }
-  (void)points_sq;
   return centres;
 }
 
@@ -338,23 +336,22 @@ Eigen::MatrixXd RbfBank::evaluateExact(const SampleMatrix& samples) const {
   Eigen::MatrixXd out(n, static_cast<Eigen::Index>(functions.size()));
   const DenseMatrix<double> z = basis.cast<double>();
   const Eigen::VectorXd z_sq = z.rowwise().squaredNorm();
-  DenseMatrix<double> d2;
+  DenseMatrix<double> d2, sub;
   for (Eigen::Index r0 = 0; r0 < n; r0 += kBlockRows) {
     const Eigen::Index rows = std::min(kBlockRows, n - r0);
     const DenseMatrix<double> x = samples.middleRows(r0, rows).cast<double>();
     squaredDistances<double>(x, z, z_sq, d2);
     for (std::size_t k = 0; k < functions.size(); ++k) {
       const RbfFunction& f = functions[k];
-      for (Eigen::Index r = 0; r < rows; ++r) {
-        double sum = 0.0;
-        if (f.basis_index.empty()) {
-          for (Eigen::Index j = 0; j < f.weight.size(); ++j) sum += f.weight[j] * std::exp(-f.gamma * d2(r, j));
-        } else {
-          for (std::size_t j = 0; j < f.basis_index.size(); ++j)
-            sum += f.weight[static_cast<Eigen::Index>(j)] * std::exp(-f.gamma * d2(r, f.basis_index[j]));
-        }
-        out(r0 + r, static_cast<Eigen::Index>(k)) = sum + f.bias;
+      // Gather this function's columns, then one vectorised exp and one GEMV.
+      if (f.basis_index.empty()) {
+        sub = d2;
+      } else {
+        sub.resize(rows, static_cast<Eigen::Index>(f.basis_index.size()));
+        for (std::size_t j = 0; j < f.basis_index.size(); ++j) sub.col(static_cast<Eigen::Index>(j)) = d2.col(f.basis_index[j]);
       }
+      out.block(r0, static_cast<Eigen::Index>(k), rows, 1).noalias() = (sub.array() * -f.gamma).exp().matrix() * f.weight;
+      out.block(r0, static_cast<Eigen::Index>(k), rows, 1).array() += f.bias;
     }
   }
   return out;

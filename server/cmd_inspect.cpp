@@ -66,6 +66,11 @@ nlohmann::json toJson(const SourceInfo& info, const std::optional<PoseExtent>& e
   j["points_per_scan"] = info.points_per_scan;
   j["pose_source"] = info.pose_source;
   j["calibration"] = info.calibration_summary;
+  if (!info.recorded_format.empty()) {
+    j["recorded_format"] = info.recorded_format;
+    j["recorded_path"] = info.recorded_path;
+  }
+  j["has_true_extrinsic"] = info.true_T_camera_lidar.has_value();
   if (info.geo_origin)
     j["geo_origin"] = {{"lat_deg", info.geo_origin->lat_deg}, {"lon_deg", info.geo_origin->lon_deg},
                        {"alt_m", info.geo_origin->alt_m}};
@@ -83,6 +88,7 @@ void printText(const SourceInfo& info, const std::optional<PoseExtent>& extent) 
   };
   row("format", info.format);
   row("path", info.path);
+  if (!info.recorded_format.empty()) row("recorded", info.recorded_format + " from " + info.recorded_path);
   row("frames", std::to_string(info.frames));
   row("modalities", modalities(info));
   if (info.has_images) row("image size", std::to_string(info.image_width) + "x" + std::to_string(info.image_height) + " px (first frame)");

@@ -2,6 +2,8 @@
 
 #include <GeographicLib/LocalCartesian.hpp>
 #include <pthread.h>
+#include <sys/resource.h>
+#include <unistd.h>
 #include <signal.h>
 
 #include <algorithm>
@@ -130,8 +132,10 @@ void readIngest(Section s, IngestConfig& c) {
   s.readNumber("queue_capacity", c.queue_capacity, 1, 10000);
   s.readNumber("workers", c.workers, 1, 64);
   s.readNumber("labeller_threads", c.labeller_threads, 1, 2);
+  s.readNumber("worker_nice", c.worker_nice, 0, 19);
   s.readNumber("replay_speed", c.replay_speed, 0.0, 1000.0);
   s.readNumber("status_history", c.status_history, 1, 10'000'000);
+  s.readBool("loop_source", c.loop_source);
   s.readBool("ray_cast_free_space", c.integrate.ray_cast_free_space);
   s.readNumber("max_range_m", c.integrate.max_range_m, 1.0, 1000.0);
   s.readNumber("min_range_m", c.integrate.min_range_m, 0.0, 100.0);
@@ -444,6 +448,9 @@ class Ingest final : public api::FrameSink {
   }
 
   void labelLoop() {
+    // Linux nice values are per thread; threads the Labeller starts inherit this one.
+    if (config_.worker_nice > 0 && setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), config_.worker_nice) != 0)
+      log_("cannot lower the labelling thread's priority; continuing at normal priority");
     while (auto job = queue_.pop()) {
       metrics_.setQueueDepth(queue_.size());
       update(job->id, [](api::FrameStatus& s) { s.state = api::FrameState::kLabelling; });
@@ -672,29 +679,40 @@ struct Daemon::Impl {
     const double speed = config.ingest.replay_speed;
     const auto start = Clock::now();
     std::optional<std::int64_t> first_stamp;
-    std::size_t fed = 0;
-    for (std::size_t i = 0; i < source->size(); ++i) {
-      Frame frame;
-      try {
-        frame = source->frame(i);
-      } catch (const std::exception& e) {
-        log("source frame " + std::to_string(i) + " skipped: " + e.what());
-        metrics.frameDropped("source_error");
-        continue;
+    std::int64_t last_stamp = 0, pass_offset_ns = 0;
+    std::size_t fed = 0, read = 0;
+    for (int pass = 0;; ++pass) {
+      for (std::size_t i = 0; i < source->size(); ++i) {
+        Frame frame;
+        try {
+          frame = source->frame(i);
+        } catch (const std::exception& e) {
+          log("source frame " + std::to_string(i) + " skipped: " + e.what());
+          metrics.frameDropped("source_error");
+          continue;
+        }
+        ++read;
+        if (pass == 0) last_stamp = std::max(last_stamp, frame.stamp_ns);
+        frame.stamp_ns += pass_offset_ns;
+        if (!first_stamp) first_stamp = frame.stamp_ns;
+        if (speed > 0) {
+          const double offset_s = static_cast<double>(frame.stamp_ns - *first_stamp) * 1e-9 / speed;
+          const auto due = start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(offset_s));
+          if (waitForStop(due)) return;
+        } else if (waitForStop(Clock::now())) {
+          return;
+        }
+        if (frame.pose && reframe) frame.pose = reframe->apply(*frame.pose);
+        const auto result = ingest->enqueue(std::move(frame), *config.source, /*wait_for_space=*/speed == 0);
+        if (result.accepted) ++fed;
       }
-      if (!first_stamp) first_stamp = frame.stamp_ns;
-      if (speed > 0) {
-        const double offset_s = static_cast<double>(frame.stamp_ns - *first_stamp) * 1e-9 / speed;
-        const auto due = start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(offset_s));
-        if (waitForStop(due)) return;
-      } else if (waitForStop(Clock::now())) {
-        return;
-      }
-      if (frame.pose && reframe) frame.pose = reframe->apply(*frame.pose);
-      const auto result = ingest->enqueue(std::move(frame), *config.source, /*wait_for_space=*/speed == 0);
-      if (result.accepted) ++fed;
+      if (!config.ingest.loop_source || read == 0) break;
+      // Next pass: continue the clock one mean frame period after this pass's last frame.
+      const std::int64_t span = last_stamp - *first_stamp;  // first_stamp is from pass 0
+      const std::int64_t period = source->size() > 1 ? span / static_cast<std::int64_t>(source->size() - 1) : 100'000'000;
+      pass_offset_ns += span + std::max<std::int64_t>(period, 1);
     }
-    log("source finished: " + std::to_string(fed) + " of " + std::to_string(source->size()) + " frames queued");
+    log("source finished: " + std::to_string(fed) + " of " + std::to_string(read) + " frames queued");
   }
 
   int run() {

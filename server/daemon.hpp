@@ -36,10 +36,18 @@ struct IngestConfig {
   std::size_t queue_capacity = 8;   // frames waiting for a worker; beyond: refused / dropped
   int workers = 1;                  // labelling threads (each labels one frame at a time)
   int labeller_threads = 2;         // threads inside one Labeller::label call
+  /// Nice value of the labelling threads (0..19). Labelling is the bulk of the CPU; running it
+  /// niced lets HTTP threads preempt it, so queries keep their latency while the pipeline
+  /// takes the cycles that are left. The writer thread is not niced: it holds the map's
+  /// exclusive lock while it applies a frame, and must not be preempted while readers wait.
+  int worker_nice = 10;
   /// Replay speed of --source relative to its recorded stamps: 1 = real time (a live sensor),
   /// 2 = twice as fast, 0 = as fast as the pipeline takes frames (no frame is dropped: the
   /// feeder waits for queue space instead).
   double replay_speed = 1.0;
+  /// Replay --source again and again (stamps shifted by the source's duration each pass, so
+  /// every pass adds new frames): a robot driving the same loop; soak tests and benchmarks.
+  bool loop_source = false;
   std::size_t status_history = 10000;  // frame statuses remembered for GET /v1/frames/{id}
   IntegrateOptions integrate;
 };

@@ -27,7 +27,7 @@ struct CentrelineParams {
 };
 
 struct CentrelinePoint {
-  Eigen::Vector2d position;  // world x, y [m]
+  Eigen::Vector2d position = Eigen::Vector2d::Zero();  // world x, y [m]
   double heading_rad = 0.0;  // direction of increasing s
   double curvature = 0.0;    // [1/m], positive turning left
   Eigen::Vector2d tangent() const;

@@ -55,7 +55,8 @@ struct Primitive {
   Eigen::Vector3d half = Eigen::Vector3d::Zero();
   double cos_yaw = 1.0, sin_yaw = 0.0;
 
-  std::array<Eigen::Vector3d, 4> vertex{};
+  std::array<Eigen::Vector3d, 4> vertex{Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(),
+                                        Eigen::Vector3d::Zero()};
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
   Eigen::Vector3d u_axis = Eigen::Vector3d::UnitX(), v_axis = Eigen::Vector3d::UnitY();
   Eigen::Vector2d uv0 = Eigen::Vector2d::Zero();
@@ -76,7 +77,7 @@ struct Primitive {
 
 struct Hit {
   double t = 0.0;                 // distance along the (unit) ray [m]
-  Eigen::Vector3d normal;         // unit, facing the ray origin
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  // unit, facing the ray origin
   Eigen::Vector2d uv{0.0, 0.0};   // texture coordinates [m]
   int face = -1;                  // box face: 0/1 ±x, 2/3 ±y, 4/5 ±z (local); -1 otherwise
   std::uint32_t primitive = 0;    // index in the scene

@@ -20,7 +20,7 @@
 namespace semmap::sim {
 
 struct SceneIndexParams {
-  double cell_m = 3.0;                 // object grid cell edge; ~ a car, a bush
+  double cell_m = 4.0;                 // object grid cell edge; ~ a car, a bush
   /// Ground-layer cell edge: ground strips are long but narrow bands side by side, so small
   /// cells keep the strips per cell (and quad tests per ground ray) few.
   double ground_cell_m = 1.5;

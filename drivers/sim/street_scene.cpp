@@ -13,11 +13,20 @@ namespace {
 using Colour = Eigen::Vector3f;
 
 enum class Verge { kNone, kGrass, kDirtPath };
-enum class LotKind { kBrick, kStone, kConcrete, kRender, kGarden };
+/// What stands on a lot: a building of one wall material, a garden, or a public footpath
+/// (a dirt track between the lots, leading away from the street).
+enum class LotKind { kBrick, kStone, kConcrete, kRender, kGarden, kFootpath };
 
 struct Lot {
   double s0 = 0.0, s1 = 0.0;
   LotKind kind = LotKind::kGarden;
+  // Gardens: lawn depth, whether a house stands behind it, and a gravel path from the pavement
+  // to the house across s ∈ [path_s0, path_s1] (none when equal). Footpaths: the track's extent.
+  double lawn_m = 0.0;
+  bool has_house = false;
+  double path_s0 = 0.0, path_s1 = 0.0;
+  bool onPath(double s, double margin = 0.0) const { return s > path_s0 - margin && s < path_s1 + margin; }
+  double pathLength_m() const { return lawn_m + (has_house ? 4.0 : 0.0); }
 };
 
 /// A stretch of one side of the street with constant bands.
@@ -28,6 +37,7 @@ struct SideSection {
   double verge_m = 0.0;        // total verge width (dirt path: margins included)
   double path_m = 0.0;         // dirt path width
   double slab_m = 0.6;         // paving slab length along the street
+  double tree_pitch_m = 0.0;   // street trees on the pavement every so many metres; 0: none
   Colour pavement_tint, grass_tint;
   std::vector<Lot> lots;
 };
@@ -68,7 +78,8 @@ Material wallMaterial(LotKind kind) {
     case LotKind::kStone: return Material::kStone;
     case LotKind::kConcrete: return Material::kConcrete;
     case LotKind::kRender: return Material::kRender;
-    case LotKind::kGarden: break;
+    case LotKind::kGarden:
+    case LotKind::kFootpath: break;
   }
   return Material::kRender;
 }
@@ -112,6 +123,7 @@ class StreetBuilder {
         for (const auto& lot : section.lots) buildLot(side, section, lot);
       }
       buildParkedVehicles(side);
+      buildStreetTrees(side);
     }
     *stats = stats_;
     return std::move(prims_);
@@ -126,36 +138,79 @@ class StreetBuilder {
 
   // ---------------------------------------------------------------- planning
 
+  /// The sections of one side, dealt outwards from the start of the drive (s = 0) — ahead and
+  /// behind, each with fresh decks — so every kind of verge and lot occurs within one round
+  /// of the start on both sides, in view of the first frames.
   void planSide(std::vector<SideSection>& out) {
+    std::vector<SideSection> behind, ahead;
+    planDirection(0.0, p_.s_begin_m, behind);
+    planDirection(0.0, p_.s_end_m, ahead);
+    out.assign(behind.rbegin(), behind.rend());
+    out.insert(out.end(), ahead.begin(), ahead.end());
+  }
+
+  void planDirection(double from, double to, std::vector<SideSection>& out) {
     Deck<Verge> verges({Verge::kNone, Verge::kGrass, Verge::kDirtPath}, rng_);
-    Deck<LotKind> lots({LotKind::kBrick, LotKind::kStone, LotKind::kConcrete, LotKind::kRender, LotKind::kGarden}, rng_);
-    double s = p_.s_begin_m;
-    while (s < p_.s_end_m - 1e-6) {
-      SideSection section;
-      section.s0 = s;
-      section.s1 = std::min(p_.s_end_m, s + rng_.uniform(25.0, 60.0));
-      if (p_.s_end_m - section.s1 < 12.0) section.s1 = p_.s_end_m;  // no slivers at the end
-      section.pavement_m = rng_.uniform(1.8, 3.6);
-      section.verge = verges.next();
-      if (section.verge == Verge::kGrass) section.verge_m = rng_.uniform(1.0, 3.0);
-      if (section.verge == Verge::kDirtPath) {
-        section.path_m = rng_.uniform(1.2, 2.2);
-        section.verge_m = section.path_m + 1.0;  // 0.5 m of grass either side
+    Deck<LotKind> lots({LotKind::kBrick, LotKind::kStone, LotKind::kConcrete, LotKind::kRender, LotKind::kGarden,
+                        LotKind::kFootpath},
+                       rng_);
+    const double dir = to >= from ? 1.0 : -1.0;
+    for (double s = from; dir * (to - s) > 1e-6;) {
+      double next = s + dir * rng_.uniform(25.0, 60.0);
+      if (dir * (to - next) < 12.0) next = to;  // no slivers at the street's ends
+      out.push_back(drawSection(std::min(s, next), std::max(s, next), verges, lots));
+      s = next;
+    }
+  }
+
+  SideSection drawSection(double s0, double s1, Deck<Verge>& verges, Deck<LotKind>& lots) {
+    SideSection section;
+    section.s0 = s0;
+    section.s1 = s1;
+    section.pavement_m = rng_.uniform(1.8, 3.6);
+    section.verge = verges.next();
+    if (section.verge == Verge::kGrass) section.verge_m = rng_.uniform(1.0, 3.0);
+    if (section.verge == Verge::kDirtPath) {
+      section.path_m = rng_.uniform(1.2, 2.2);
+      section.verge_m = section.path_m + 1.0;  // 0.5 m of grass either side
+    }
+    section.slab_m = rng_.bernoulli(0.5) ? 0.6 : 0.9;
+    section.tree_pitch_m = rng_.bernoulli(0.35) ? rng_.uniform(8.0, 15.0) : 0.0;
+    section.pavement_tint = jitter(rng_, Colour(0.60f, 0.58f, 0.54f), 0.03f);
+    section.grass_tint = jitter(rng_, Colour(0.22f, 0.40f, 0.13f), 0.025f);
+    for (double t = s0; t < s1 - 1e-6;) {
+      Lot lot;
+      lot.kind = lots.next();
+      lot.s0 = t;
+      lot.s1 = t + lotLength(lot.kind);
+      if (s1 - lot.s1 < 6.0) lot.s1 = s1;
+      if (lot.kind == LotKind::kGarden) planGarden(lot);
+      if (lot.kind == LotKind::kFootpath) {  // the track, with a strip of grass either side
+        const double margin = std::min(0.6, 0.25 * (lot.s1 - lot.s0));
+        lot.path_s0 = lot.s0 + margin;
+        lot.path_s1 = lot.s1 - margin;
       }
-      section.slab_m = rng_.bernoulli(0.5) ? 0.6 : 0.9;
-      section.pavement_tint = jitter(rng_, Colour(0.60f, 0.58f, 0.54f), 0.03f);
-      section.grass_tint = jitter(rng_, Colour(0.22f, 0.40f, 0.13f), 0.025f);
-      for (double t = section.s0; t < section.s1 - 1e-6;) {
-        Lot lot;
-        lot.kind = lots.next();
-        lot.s0 = t;
-        lot.s1 = t + (lot.kind == LotKind::kGarden ? rng_.uniform(10.0, 22.0) : rng_.uniform(9.0, 24.0));
-        if (section.s1 - lot.s1 < 6.0) lot.s1 = section.s1;
-        section.lots.push_back(lot);
-        t = lot.s1;
-      }
-      out.push_back(std::move(section));
-      s = out.back().s1;
+      section.lots.push_back(lot);
+      t = lot.s1;
+    }
+    return section;
+  }
+
+  double lotLength(LotKind kind) {
+    switch (kind) {
+      case LotKind::kGarden: return rng_.uniform(10.0, 22.0);
+      case LotKind::kFootpath: return rng_.uniform(2.8, 4.5);
+      default: return rng_.uniform(9.0, 24.0);
+    }
+  }
+
+  void planGarden(Lot& lot) {
+    lot.lawn_m = rng_.uniform(4.0, 10.0);
+    lot.has_house = rng_.bernoulli(0.7);
+    const double width = rng_.uniform(1.0, 1.6);
+    if (lot.s1 - lot.s0 > width + 4.0 && rng_.bernoulli(0.8)) {
+      lot.path_s0 = rng_.uniform(lot.s0 + 2.0, lot.s1 - 2.0 - width);
+      lot.path_s1 = lot.path_s0 + width;
     }
   }
 
@@ -177,7 +232,13 @@ class StreetBuilder {
     for (const auto* sections : {&left_, &right_}) {
       for (const auto& section : *sections) {
         s.push_back(section.s0);
-        for (const auto& lot : section.lots) s.push_back(lot.s0);
+        for (const auto& lot : section.lots) {
+          s.push_back(lot.s0);
+          if (lot.path_s1 > lot.path_s0) {
+            s.push_back(lot.path_s0);
+            s.push_back(lot.path_s1);
+          }
+        }
       }
     }
     s.push_back(p_.s_end_m);
@@ -273,6 +334,11 @@ class StreetBuilder {
     const std::array<float, 4> slabs{static_cast<float>(section.slab_m), 0.6f, 0.f, 0.f};
     band(kerb + kerb_top, pave_end, Material::kPavement, section.pavement_tint, slabs);
     double d = pave_end;
+    const bool footpath = lot.kind == LotKind::kFootpath && lot.onPath(sm);
+    if (footpath) {  // the track crosses the verge too
+      band(d, d + 32.0 + section.verge_m, Material::kDirt, dirt_tint_);
+      return;
+    }
     if (section.verge == Verge::kGrass) {
       band(d, d + section.verge_m, Material::kGrass, section.grass_tint);
       d += section.verge_m;
@@ -283,8 +349,12 @@ class StreetBuilder {
       d += section.verge_m;
     }
     const double outer = d + 32.0;
-    if (lot.kind == LotKind::kGarden) {
+    if (lot.kind == LotKind::kFootpath) {
       band(d, outer, Material::kGrass, section.grass_tint);
+    } else if (lot.kind == LotKind::kGarden) {
+      const double path = lot.onPath(sm) ? lot.pathLength_m() : 0.0;
+      band(d, d + path, Material::kDirt, dirt_tint_);
+      band(d + path, outer, Material::kGrass, section.grass_tint);
     } else {
       band(d, outer, Material::kPavement, yard_tint_, {0.6f, 0.6f, 0.f, 0.f});
     }
@@ -341,9 +411,12 @@ class StreetBuilder {
     ++stats_.bushes;
   }
 
-  void tree(const Eigen::Vector2d& xy) {
+  /// A tree: a trunk box and an ellipsoid crown whose lowest point is at 0.3 × its half-height
+  /// below the trunk top.
+  void tree(const Eigen::Vector2d& xy, double trunk_min_m, double trunk_max_m, double crown_min_m, double crown_max_m) {
     const std::uint32_t id = newInstance();
-    const double trunk_h = rng_.uniform(2.0, 3.5), crown_r = rng_.uniform(1.8, 3.0), crown_h = rng_.uniform(1.6, 2.6);
+    const double trunk_h = rng_.uniform(trunk_min_m, trunk_max_m), crown_r = rng_.uniform(crown_min_m, crown_max_m);
+    const double crown_h = crown_r * rng_.uniform(0.85, 0.95);
     const double z0 = road_.kerb_height_m;
     add(makeBox(Eigen::Vector3d(xy.x(), xy.y(), z0 + 0.5 * (trunk_h + 0.5)), Eigen::Vector3d(0.16, 0.16, 0.5 * (trunk_h + 0.5)),
                 rng_.uniform(0.0, M_PI), Material::kBark),
@@ -357,35 +430,59 @@ class StreetBuilder {
 
   void garden(int side, const SideSection& section, const Lot& lot) {
     const double f = frontage_m(side, section);
-    const double lawn = rng_.uniform(4.0, 10.0);
+    const double lawn = lot.lawn_m;
     auto at = [&](double s, double d) { return line_.at(s).offset(side * d); };
     const double boundary = rng_.uniform();
-    if (boundary < 0.4) {  // hedge
+    if (boundary < 0.4) {  // hedge, open where the path comes through
       const double pitch = rng_.uniform(1.0, 1.4);
       for (double s = lot.s0 + 0.7; s < lot.s1 - 0.5; s += pitch) {
+        if (lot.onPath(s, 0.8)) continue;
         bush(at(s, f + 0.7), rng_.uniform(0.6, 0.8), rng_.uniform(0.55, 0.8), line_.at(s).heading_rad);
       }
-    } else if (boundary < 0.7) {  // low garden wall, no windows
+    } else if (boundary < 0.7) {  // low garden wall without windows, open at the path
       const Material m = rng_.bernoulli(0.6) ? Material::kStone : Material::kBrick;
-      Primitive wall = placedBox(side, lot.s0 + 0.2, lot.s1 - 0.2, f + 0.1, 0.3, road_.kerb_height_m,
-                                 rng_.uniform(0.7, 1.1), m);
-      wall.u_offset = wall.half.x();
-      add(wall, newInstance(), wallTint(rng_, m));
-      ++stats_.low_walls;
+      const double height = rng_.uniform(0.7, 1.1);
+      const Colour tint = wallTint(rng_, m);
+      const bool gate = lot.path_s1 > lot.path_s0;
+      const std::pair<double, double> pieces[] = {{lot.s0 + 0.2, gate ? lot.path_s0 : lot.s1 - 0.2},
+                                                  {gate ? lot.path_s1 : lot.s1, lot.s1 - 0.2}};
+      for (const auto& [a, b] : pieces) {
+        if (b - a < 0.5) continue;
+        Primitive wall = placedBox(side, a, b, f + 0.1, 0.3, road_.kerb_height_m, height, m);
+        wall.u_offset = wall.half.x();
+        add(wall, newInstance(), tint);
+        ++stats_.low_walls;
+      }
     }
+    // Bushes and trees on the lawn, off the path.
     const int bushes = rng_.uniformInt(1, 4);
     for (int i = 0; i < bushes; ++i) {
-      bush(at(rng_.uniform(lot.s0 + 1.0, lot.s1 - 1.0), rng_.uniform(f + 1.8, f + lawn - 0.8)), rng_.uniform(0.6, 1.4),
-           rng_.uniform(0.5, 1.1), rng_.uniform(0.0, M_PI));
+      const double s = rng_.uniform(lot.s0 + 1.0, lot.s1 - 1.0), d = rng_.uniform(f + 1.8, f + lawn - 0.8);
+      const double radius = rng_.uniform(0.6, 1.4), height = rng_.uniform(0.5, 1.1), yaw = rng_.uniform(0.0, M_PI);
+      if (!lot.onPath(s, 1.25 * radius + 0.2)) bush(at(s, d), radius, height, yaw);
     }
     const int trees = rng_.uniformInt(0, 2);
     for (int i = 0; i < trees; ++i) {
-      tree(at(rng_.uniform(lot.s0 + 2.0, lot.s1 - 2.0), rng_.uniform(f + 3.0, f + lawn + 2.0)));
+      const double s = rng_.uniform(lot.s0 + 2.0, lot.s1 - 2.0), d = rng_.uniform(f + 3.0, f + lawn + 2.0);
+      if (!lot.onPath(s, 0.5)) tree(at(s, d), 2.0, 3.5, 1.8, 3.0);
     }
-    if (rng_.bernoulli(0.7)) {  // a house behind the garden
+    if (lot.has_house) {
       const LotKind kinds[] = {LotKind::kBrick, LotKind::kStone, LotKind::kConcrete, LotKind::kRender};
       building(side, lot.s0 + rng_.uniform(0.0, 2.0), lot.s1 - rng_.uniform(0.0, 2.0), f + lawn + 4.0,
                wallMaterial(kinds[rng_.uniformInt(0, 3)]));
+    }
+  }
+
+  /// Street trees in tree-lined sections: in the pavement, 0.6 m behind the kerb stones, with
+  /// crowns high enough to walk (and park) under.
+  void buildStreetTrees(int side) {
+    for (const SideSection& section : sectionsOf(side)) {
+      if (section.tree_pitch_m <= 0.0) continue;
+      const double d = road_.kerbOffset_m(side) + 0.15 + 0.6;
+      for (double s = section.s0 + rng_.uniform(1.0, section.tree_pitch_m); s < section.s1 - 1.0;
+           s += section.tree_pitch_m * rng_.uniform(0.85, 1.15)) {
+        tree(line_.at(s).offset(side * d), 2.6, 3.4, 1.4, 2.2);
+      }
     }
   }
 
@@ -394,6 +491,7 @@ class StreetBuilder {
       garden(side, section, lot);
       return;
     }
+    if (lot.kind == LotKind::kFootpath) return;  // ground only
     const double gap = rng_.bernoulli(0.35) ? rng_.uniform(1.5, 4.0) : 0.0;
     const double forecourt = rng_.bernoulli(0.5) ? 0.0 : rng_.uniform(0.5, 2.5);
     building(side, lot.s0 + gap, lot.s1, frontage_m(side, section) + forecourt, wallMaterial(lot.kind));

@@ -31,9 +31,30 @@ struct EdgePoint {
   float weight;
 };
 
-/// Near sides of depth jumps along each scan line.
+/// Range of laser `laser`'s return nearest in azimuth to `az` (within `window`), or −1.
+double rangeNear(const PointMatrix& points, const std::vector<std::pair<double, std::uint32_t>>& laser, double az,
+                 double window) {
+  auto it = std::lower_bound(laser.begin(), laser.end(), std::make_pair(az, std::uint32_t(0)));
+  double best_d = window, range = -1.0;
+  for (auto jt : {it, it == laser.begin() ? it : std::prev(it)}) {
+    if (jt == laser.end()) continue;
+    const double d = std::abs(jt->first - az);
+    if (d <= best_d) best_d = d, range = pointAt(points, jt->second).norm();
+  }
+  return range;
+}
+
+/// Near sides of depth jumps: along each scan line (left and right object boundaries) and,
+/// optionally, to the lasers above and below (tops and bottoms).
 std::vector<EdgePoint> depthEdges(const PointMatrix& points, const EdgeAlignmentOptions& o) {
   const ScanRings rings = buildScanRings(points, o.rings);
+  std::vector<std::vector<std::pair<double, std::uint32_t>>> by_laser(rings.numLasers());
+  std::vector<double> laser_step(rings.numLasers(), 0.0);
+  for (const ScanRing& ring : rings.rings) {
+    for (auto row : ring.indices) by_laser[ring.laser].emplace_back(azimuthOf(points, row), row);
+    laser_step[ring.laser] = std::max(laser_step[ring.laser], ring.azimuth_step_rad);
+  }
+  for (auto& l : by_laser) std::sort(l.begin(), l.end());
   std::vector<EdgePoint> out;
   for (const ScanRing& ring : rings.rings) {
     const auto& idx = ring.indices;
@@ -41,12 +62,40 @@ std::vector<EdgePoint> depthEdges(const PointMatrix& points, const EdgeAlignment
     for (std::size_t k = 0; k < idx.size(); ++k) {
       const double r = pointAt(points, idx[k]).norm();
       if (r < o.min_range_m || r > o.max_range_m) continue;
+      // Range of the m-th neighbour on one side along the ring (−1 past a gap or the end).
+      auto rangeAt = [&](std::ptrdiff_t from, int step) {
+        const std::ptrdiff_t j = from + step;
+        if (j < 0 || j >= static_cast<std::ptrdiff_t>(idx.size())) return -1.0;
+        if (std::abs(azimuthOf(points, idx[j]) - azimuthOf(points, idx[from])) > max_gap) return -1.0;
+        return pointAt(points, idx[j]).norm();
+      };
+      const auto kk = static_cast<std::ptrdiff_t>(k);
       double jump = 0.0;
       for (int side : {-1, 1}) {
-        const std::ptrdiff_t j = static_cast<std::ptrdiff_t>(k) + side;
-        if (j < 0 || j >= static_cast<std::ptrdiff_t>(idx.size())) continue;
-        if (std::abs(azimuthOf(points, idx[j]) - azimuthOf(points, idx[k])) > max_gap) continue;
-        jump = std::max(jump, pointAt(points, idx[j]).norm() - r);
+        const double rj = rangeAt(kk, side);
+        if (rj < 0) continue;
+        const double d = rj - r;
+        if (o.clean_step_fraction > 0.0 && std::abs(d) >= o.min_depth_jump_m) {
+          // A step edge: both sides continue as surfaces (the return behind this one on the
+          // near side, and the one beyond the neighbour on the far side, are at similar ranges).
+          // Foliage, whose ranges scatter from return to return, fails this.
+          const double r_before = rangeAt(kk, -side), r_beyond = rangeAt(kk + side, side);
+          if (r_before < 0 || r_beyond < 0 || std::abs(r_before - r) > o.clean_step_fraction * r ||
+              std::abs(r_beyond - rj) > o.clean_step_fraction * rj)
+            continue;
+        }
+        jump = std::max(jump, o.both_sides ? std::abs(d) : d);
+      }
+      if (o.vertical_jump_fraction > 0.0) {
+        // Between lasers a continuous surface seen at a grazing angle (the road) also jumps in
+        // range, by a fraction of the range that grows with it: only larger jumps count.
+        const double az = azimuthOf(points, idx[k]);
+        for (int dl : {-1, 1}) {
+          const int other = ring.laser + dl;
+          if (other < 0 || other >= rings.numLasers()) continue;
+          const double rn = rangeNear(points, by_laser[other], az, 1.5 * laser_step[other]);
+          if (rn > 0 && rn - r >= o.vertical_jump_fraction * r) jump = std::max(jump, rn - r);
+        }
       }
       if (jump >= o.min_depth_jump_m) out.push_back({idx[k], static_cast<float>(std::sqrt(jump))});
     }
@@ -83,9 +132,10 @@ cv::Mat1f edgeImage(const cv::Mat& image_bgr, double blur_px) {
   const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_RECT, {3, 3});
   cv::dilate(g, hi, kernel);
   cv::erode(g, lo, kernel);
-  const cv::Mat1f up = hi - g, down = g - lo;
-  cv::Mat1f e;
-  cv::max(up, down, e);
+  const cv::Mat up = hi - g, down = g - lo;
+  cv::Mat e_any;
+  cv::max(up, down, e_any);
+  cv::Mat1f e = e_any;
   double max_val = 0.0;
   cv::minMaxLoc(e, nullptr, &max_val);
   if (max_val > 0.0) e /= max_val;
@@ -123,20 +173,26 @@ cv::Mat1f inverseDistanceTransform(const cv::Mat1f& e, double alpha, double gamm
   return static_cast<float>(alpha) * e + static_cast<float>(1.0 - alpha) * m;
 }
 
-EdgeFrame prepareEdgeFrame(const Frame& frame, const EdgeAlignmentOptions& o) {
+EdgeFrame prepareEdgeFrame(const Frame& frame, const Eigen::Isometry3d& T_reference, const EdgeAlignmentOptions& o,
+                           const std::optional<SweepMotion>& motion) {
   assert(o.isValid());
   assert(frame.hasImage() && frame.hasScan() && frame.camera.isValid());
   EdgeFrame out;
   cv::Mat small;
   cv::resize(frame.image_bgr, small, cv::Size(), o.image_scale, o.image_scale, cv::INTER_AREA);
   out.idt = inverseDistanceTransform(edgeImage(small, o.blur_px), o.idt_alpha, o.idt_gamma);
+  if (o.density_sigma_px > 0.0) {
+    cv::Mat1f local;
+    cv::GaussianBlur(out.idt, local, cv::Size(0, 0), o.density_sigma_px * o.image_scale);
+    out.idt = out.idt - local;
+  }
   out.camera = scaledCamera(frame.camera, double(small.cols) / frame.image_bgr.cols, small.cols, small.rows);
 
   const double margin = o.frustum_margin_fraction * std::max(out.camera.width, out.camera.height);
   std::vector<EdgePoint> edges;
   for (const EdgePoint& e : depthEdges(frame.points_lidar, o)) {
     Eigen::Vector2d uv;
-    if (!out.camera.project(frame.T_camera_lidar * pointAt(frame.points_lidar, e.row), &uv, 0.5)) continue;
+    if (!out.camera.project(T_reference * pointAt(frame.points_lidar, e.row), &uv, 0.5)) continue;
     if (uv.x() < -margin || uv.y() < -margin || uv.x() > out.camera.width + margin || uv.y() > out.camera.height + margin)
       continue;
     edges.push_back(e);
@@ -145,7 +201,9 @@ EdgeFrame prepareEdgeFrame(const Frame& frame, const EdgeAlignmentOptions& o) {
   const std::size_t keep = std::min<std::size_t>(edges.size(), static_cast<std::size_t>(o.max_edge_points));
   for (std::size_t k = 0; k < keep; ++k) {
     const EdgePoint& e = edges[k * edges.size() / keep];
-    out.points.push_back(pointAt(frame.points_lidar, e.row).cast<float>());
+    Eigen::Vector3d p = pointAt(frame.points_lidar, e.row);
+    if (motion) p += motion->velocity_lidar_mps * (-std::atan2(p.y(), p.x()) / (2.0 * M_PI) * motion->period_s);
+    out.points.push_back(p.cast<float>());
     out.weights.push_back(e.weight);
     out.weight_sum += e.weight;
   }
@@ -187,9 +245,7 @@ double edgeScore(const std::vector<EdgeFrame>& frames, const Eigen::Isometry3d& 
 
 double driftScore(const Frame& frame, const Eigen::Isometry3d& T_camera_lidar) {
   if (!frame.hasImage() || !frame.hasScan() || !frame.camera.isValid()) return std::numeric_limits<double>::quiet_NaN();
-  Frame view = frame;  // shallow: cv::Mat shares pixels; the points are copied once
-  view.T_camera_lidar = T_camera_lidar;
-  return edgeScore(prepareEdgeFrame(view), T_camera_lidar);
+  return edgeScore(prepareEdgeFrame(frame, T_camera_lidar), T_camera_lidar);
 }
 
 }  // namespace semmap::calib

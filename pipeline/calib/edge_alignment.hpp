@@ -16,6 +16,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <opencv2/core.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -33,8 +34,20 @@ struct EdgeAlignmentOptions {
   /// α and γ of the inverse distance transform (Levinson & Thrun use 1/3 and 0.98).
   double idt_alpha = 1.0 / 3.0;
   double idt_gamma = 0.98;
+  /// σ of the local mean of D subtracted from it [px of the full image]; 0 = off.
+  double density_sigma_px = 0.0;
   /// A return is a depth edge when a scan-line neighbour is farther by at least this [m].
   double min_depth_jump_m = 0.5;
+  /// Only clean step edges count: the returns on either side of a jump must continue their
+  /// surfaces within this fraction of their range (0 = any jump counts).
+  double clean_step_fraction = 0.05;
+  /// Also the far side of each jump (the return next to a nearer one): the image edge lies
+  /// between the two, so using both sides cancels the half-step offset of either side alone.
+  bool both_sides = false;
+  /// Jumps to the laser above or below also count when larger than this fraction of the range
+  /// (0 = only along scan lines). The fraction keeps the road, whose rings spread with range,
+  /// from looking like an edge.
+  double vertical_jump_fraction = 0.0;
   /// Points nearer or farther than this are not used [m].
   double min_range_m = 2.0;
   double max_range_m = 50.0;
@@ -57,8 +70,20 @@ struct EdgeFrame {
   double weight_sum = 0.0;
 };
 
-/// Precondition: frame has an image and a scan, and its camera is valid.
-EdgeFrame prepareEdgeFrame(const Frame& frame, const EdgeAlignmentOptions& options = {});
+/// Motion of the lidar during its sweep, to undo the skew of a moving vehicle's scan: a return
+/// at azimuth a was measured at t = −a / ω after the image (the sensor spins clockwise seen from
+/// above and the camera fires as it faces forward, as on KITTI's HDL-64E), when the lidar had
+/// moved by v·t.
+struct SweepMotion {
+  Eigen::Vector3d velocity_lidar_mps = Eigen::Vector3d::Zero();  // lidar-frame velocity [m/s]
+  double period_s = 0.1;                                         // one revolution [s]
+};
+
+/// Precondition: frame has an image and a scan, and its camera is valid. Depth edges are kept
+/// when they project near the image with `T_reference` (see frustum_margin_fraction); `motion`,
+/// when given, de-skews them to the image's instant.
+EdgeFrame prepareEdgeFrame(const Frame& frame, const Eigen::Isometry3d& T_reference,
+                           const EdgeAlignmentOptions& options = {}, const std::optional<SweepMotion>& motion = {});
 
 /// Weighted mean of D over the frame's edge points projected with T_camera_lidar, in [0, 1];
 /// points leaving the image score 0. Thread-safe.

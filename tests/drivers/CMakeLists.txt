@@ -10,6 +10,7 @@ target_sources(semmap_drivers_tests PRIVATE
   kitti_raw_test.cpp
   kitti_scan_test.cpp
   label_images_test.cpp
+  label_maps_test.cpp
   log_format_test.cpp
   overlay_test.cpp
   oxts_test.cpp

@@ -6,7 +6,9 @@
 
 #include "drivers/dataset_files.hpp"
 #include "drivers/kitti_calib.hpp"
+#include "drivers/kitti_raw.hpp"
 #include "drivers/kitti_scan.hpp"
+#include "drivers/oxts.hpp"
 #include "tests/common/test_data.hpp"
 #include "tests/drivers/fixture_files.hpp"
 
@@ -16,19 +18,6 @@ namespace fs = std::filesystem;
 using test::expectError;
 
 ClassId id(const char* name) { return ClassSet::defaultSet().find(name).value(); }
-
-TEST(KittiOdometry, TaxonomyMappingFollowsDesign) {
-  for (const std::uint32_t s : {40u, 44u, 60u}) EXPECT_EQ(semanticKittiClass(s), id("tarmac")) << s;
-  EXPECT_EQ(semanticKittiClass(48), id("pavement"));
-  EXPECT_EQ(semanticKittiClass(72), id("grass"));
-  for (const std::uint32_t s : {50u, 52u}) EXPECT_EQ(semanticKittiClass(s), id("wall")) << s;
-  EXPECT_FALSE(ClassSet::defaultSet().info(id("wall")).is_leaf);  // building's material is unknown
-  for (const std::uint32_t s : {70u, 71u}) EXPECT_EQ(semanticKittiClass(s), id("foliage")) << s;
-  for (const std::uint32_t s : {10u, 13u, 15u, 16u, 18u, 20u, 252u, 256u, 257u, 258u, 259u})
-    EXPECT_EQ(semanticKittiClass(s), id("vehicle")) << s;
-  for (const std::uint32_t s : {0u, 1u, 99u, 11u, 30u, 31u, 32u, 49u, 51u, 80u, 81u, 253u, 254u, 255u, 12345u})
-    EXPECT_EQ(semanticKittiClass(s), kIgnored) << s;
-}
 
 TEST(KittiOdometry, TinySequence) {
   const auto source = openKittiOdometry(test::fixture("semantic-kitti"), {});
@@ -58,7 +47,8 @@ TEST(KittiOdometry, TinySequence) {
   const auto camera_poses = readOdometryPoses(seq / "poses.txt");
   ASSERT_TRUE(f1.pose);
   EXPECT_TRUE(f1.pose->T_world_lidar.isApprox(Tr.inverse() * camera_poses[1] * Tr, 1e-12));
-  EXPECT_TRUE((lidarPoseFromCameraPose(camera_poses[1], Tr) * Tr.inverse()).isApprox(Tr.inverse() * camera_poses[1], 1e-12));
+  // (KITTI prints Tr with 10 digits: its inverse-by-transpose is exact only to ~1e-9.)
+  EXPECT_TRUE((lidarPoseFromCameraPose(camera_poses[1], Tr) * Tr.inverse()).isApprox(Tr.inverse() * camera_poses[1], 1e-6));
 }
 
 TEST(KittiOdometry, CameraFoldsP2TranslationIntoTheExtrinsic) {
@@ -83,6 +73,15 @@ TEST(KittiOdometry, MalformedSequences) {
     test::truncateTo(label, fs::file_size(label) - 8);
     const auto source = openKittiOdometry(root, {});
     expectError([&] { source->frame(0); }, ErrorKind::kCorrupt, "but its scan has");
+  }
+  {
+    const fs::path root = test::copyFixture("semantic-kitti", "odo-unknown-id");
+    const fs::path label = root / "sequences/00/labels/000000.label";
+    auto bytes = test::readBytes(label);
+    bytes[4 * 7] = 0x39;  // point 7: semantic id 0x..39 = 57 (with its high byte 0), not in the list
+    bytes[4 * 7 + 1] = 0x00;
+    test::writeBytes(label, bytes);
+    expectError([&] { openKittiOdometry(root, {})->frame(0); }, ErrorKind::kCorrupt, "point 7 has semantic id 57");
   }
   {
     const fs::path root = test::copyFixture("semantic-kitti", "odo-stray-label");
@@ -160,15 +159,42 @@ TEST(KittiOdometry, GeoreferencedWithTheRawDriveOxts) {
   options.calib_dir = day0926;
   const auto geo = openKittiOdometry(root, options);
   const auto local = openKittiOdometry(root, {});
-  EXPECT_EQ(geo->info().pose_source, "oxts");
+  EXPECT_EQ(geo->info().pose_source, "poses.txt+oxts");
   ASSERT_TRUE(geo->info().geo_origin);
-  // The two trajectories have the same step lengths (both are the car's GPS/INS motion).
+  ASSERT_EQ(geo->size(), local->size());
+  // One rigid move: relative poses are the odometry's, to numerical precision.
   for (std::size_t i = 1; i < geo->size(); ++i) {
-    const double step_geo = (geo->pose(i)->T_world_lidar.translation() - geo->pose(i - 1)->T_world_lidar.translation()).norm();
-    const double step_local =
-        (local->pose(i)->T_world_lidar.translation() - local->pose(i - 1)->T_world_lidar.translation()).norm();
-    EXPECT_NEAR(step_geo, step_local, 0.05) << "step " << i;
+    const Eigen::Isometry3d rel_geo = geo->pose(i - 1)->T_world_lidar.inverse() * geo->pose(i)->T_world_lidar;
+    const Eigen::Isometry3d rel_local = local->pose(i - 1)->T_world_lidar.inverse() * local->pose(i)->T_world_lidar;
+    EXPECT_TRUE(rel_geo.isApprox(rel_local, 1e-6)) << "step " << i;
   }
+  // And the moved trajectory lies on the GPS/INS track, heading the same way.
+  const Eigen::Isometry3d T_velo_imu = readKittiImuToVelo(fs::path(day0926) / "calib_imu_to_velo.txt");
+  std::vector<std::size_t> numbers(geo->size());
+  for (std::size_t i = 0; i < numbers.size(); ++i) numbers[i] = i;
+  const auto gps = readOxtsPoses(oxts, numbers, std::nullopt, T_velo_imu);
+  for (std::size_t i = 0; i < geo->size(); ++i) {
+    const double offset_m = (geo->pose(i)->T_world_lidar.translation() - gps[i].T_world_lidar.translation()).norm();
+    EXPECT_LT(offset_m, 0.5) << "frame " << i;
+    const Eigen::Vector3d heading_geo = geo->pose(i)->T_world_lidar.linear().col(0);
+    const Eigen::Vector3d heading_gps = gps[i].T_world_lidar.linear().col(0);
+    EXPECT_GT(heading_geo.dot(heading_gps), std::cos(2.0 * M_PI / 180.0)) << "frame " << i;
+  }
+}
+
+TEST(KittiOdometry, GeoreferenceRecoversAKnownMove) {
+  // Odometry poses along a curve, and "GPS" poses = a known rigid move of them.
+  const Eigen::Isometry3d T_world_odom =
+      Eigen::Translation3d(412.5, -87.25, 3.0) * Eigen::AngleAxisd(2.2, Eigen::Vector3d(0.05, -0.02, 1.0).normalized());
+  std::vector<Eigen::Isometry3d> odometry, gps;
+  for (int i = 0; i < 6; ++i) {
+    const Eigen::Isometry3d T = Eigen::Translation3d(0.8 * i, 0.05 * i * i, 0.0) * Eigen::AngleAxisd(0.02 * i, Eigen::Vector3d::UnitZ());
+    odometry.push_back(T);
+    gps.push_back(T_world_odom * T);
+  }
+  const OdometryGeoreference geo = georeferenceOdometry(odometry, gps);
+  EXPECT_TRUE(geo.T_world_odom.isApprox(T_world_odom, 1e-9));
+  EXPECT_LT(geo.rms_residual_m, 1e-9);
 }
 
 }  // namespace

@@ -144,6 +144,22 @@ TEST(KittiRaw, ScanOnlyDriveNeedsNoCameraCalibration) {
   EXPECT_FALSE(source->frame(1).hasImage());
 }
 
+TEST(KittiRaw, ShippedSampleIsTheRealDrive) {
+  // data/sample ships frames 0–2 of drive 0052 for clones without ../shared.
+  const fs::path sample = fs::path(test::sourceDir()) / "data/sample/kitti-raw/2011_09_26/2011_09_26_drive_0052_sync";
+  const auto source = openKittiRaw(sample, {});
+  ASSERT_EQ(source->size(), 3u);
+  EXPECT_TRUE(source->info().has_images && source->info().has_scans && source->info().has_poses);
+  EXPECT_EQ(source->frame(2).id, "0000000002");
+  SEMMAP_SHARED_OR_SKIP(drive, "kitti-raw/2011_09_26/2011_09_26_drive_0052_sync");
+  const auto real = openKittiRaw(drive, {});
+  for (std::size_t i = 0; i < source->size(); ++i) {
+    EXPECT_TRUE(source->pose(i)->T_world_lidar.isApprox(real->pose(i)->T_world_lidar, 1e-12)) << i;
+    EXPECT_EQ(source->frame(i).stamp_ns, real->frame(i).stamp_ns) << i;
+  }
+  EXPECT_TRUE(source->frame(0).T_camera_lidar.isApprox(real->frame(0).T_camera_lidar, 1e-15));
+}
+
 TEST(KittiRaw, RealDrive0052) {
   SEMMAP_SHARED_OR_SKIP(drive, "kitti-raw/2011_09_26/2011_09_26_drive_0052_sync");
   const auto source = openKittiRaw(drive, {});

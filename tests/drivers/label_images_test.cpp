@@ -29,29 +29,6 @@ int countColor(const fs::path& file, const Rgb& c) {
 
 int countClass(const cv::Mat& labels, ClassId c) { return cv::countNonZero(labels == c.value); }
 
-TEST(LabelImages, CamvidIdTable) {
-  EXPECT_EQ(camvidClass(3), id("tarmac"));
-  EXPECT_EQ(camvidClass(4), id("pavement"));
-  EXPECT_EQ(camvidClass(1), id("wall"));
-  EXPECT_EQ(camvidClass(5), id("foliage"));
-  EXPECT_EQ(camvidClass(8), id("vehicle"));
-  for (const int ignored : {0, 2, 6, 7, 9, 10, 11}) EXPECT_EQ(camvidClass(ignored), kIgnored) << ignored;
-  EXPECT_FALSE(camvidClass(12));
-  EXPECT_FALSE(camvidClass(-1));
-  EXPECT_FALSE(camvidClass(255));
-}
-
-TEST(LabelImages, PaletteTable) {
-  EXPECT_EQ(camvidPaletteClass({128, 64, 128}), id("tarmac"));
-  EXPECT_EQ(camvidPaletteClass({0, 0, 192}), id("pavement"));
-  EXPECT_EQ(camvidPaletteClass({128, 0, 0}), id("wall"));
-  EXPECT_EQ(camvidPaletteClass({128, 128, 0}), id("foliage"));
-  EXPECT_EQ(camvidPaletteClass({64, 0, 128}), id("vehicle"));
-  EXPECT_EQ(camvidPaletteClass({0, 0, 0}), kIgnored);
-  EXPECT_EQ(camvidPaletteClass({128, 128, 128}), kIgnored);  // sky
-  EXPECT_FALSE(camvidPaletteClass({1, 2, 3}));
-}
-
 TEST(LabelImages, ConversionRejectsUnknownValues) {
   cv::Mat ids(2, 3, CV_8UC1, cv::Scalar(3));
   ids.at<std::uint8_t>(1, 2) = 40;

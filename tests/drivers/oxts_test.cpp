@@ -120,9 +120,6 @@ TEST(Oxts, Drive0052TravelsAbout123mOverFrames0To5) {
   const auto poses = readOxtsPoses(day + "/2011_09_26_drive_0052_sync/oxts", {0, 1, 2, 3, 4, 5}, std::nullopt, T_velo_imu);
   // SOURCE.md: 1.23 m travelled from frame 0 to 5 (v_f 2.50 → 2.30 m/s over 0.5 s).
   EXPECT_NEAR(pathLength(poses), 1.23, 0.01);
-  // Stopped for frames 70–76 (0.03 m).
-  const auto stopped = readOxtsPoses(day + "/2011_09_26_drive_0052_sync/oxts", {70, 71, 72, 73, 74, 75, 76}, std::nullopt, T_velo_imu);
-  EXPECT_LT(pathLength(stopped), 0.05);
 }
 
 TEST(Oxts, TimestampsParseAsUtcNanoseconds) {

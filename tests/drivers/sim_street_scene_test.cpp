@@ -85,11 +85,19 @@ TEST_P(SimStreetScene, ObjectsStayOffTheCarriagewayAndCarsStayOnIt) {
         EXPECT_GE(d - p.half.y(), road.lane_width_m) << "reaches into the lane at s=" << sd.x();
         EXPECT_LE(d + p.half.y(), road.kerbOffset_m(side)) << "overlaps the kerb at s=" << sd.x();
       }
+    } else if (p.boundsMin().z() > 1.9) {
+      // Tree crowns may overhang the pavement and parking strips (people and cars pass below),
+      // never our driving lane.
+      if (side > 0) {
+        EXPECT_GT(d - std::max(p.half.x(), p.half.y()), road.lane_width_m) << "over our lane";
+      }
     } else {
-      // Buildings, walls and plants stand behind the kerb and at least part of the pavement.
-      // Boxes lie along the street (local y across it); plants are round-ish.
+      // Buildings, walls and plants stand behind the kerb and at least part of the pavement;
+      // street trees' trunks stand in the pavement. Boxes lie along the street (local y across
+      // it); plants are round-ish.
       const double extent = p.shape == Shape::kBox ? p.half.y() : std::max(p.half.x(), p.half.y());
-      EXPECT_GT(d - extent, road.kerbOffset_m(side) + 1.0)
+      const double behind_kerb = p.material == Material::kBark ? 0.3 : 1.0;
+      EXPECT_GT(d - extent, road.kerbOffset_m(side) + behind_kerb)
           << "material " << static_cast<int>(p.material) << " at s=" << sd.x() << " d=" << sd.y();
     }
   }

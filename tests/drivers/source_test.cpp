@@ -126,8 +126,13 @@ TEST(MalformedInput, CalibrationAndTextFiles) {
     } catch (const Error& e) {
       EXPECT_NE(std::string(e.what()).find(file.filename().string()), std::string::npos) << e.what();
     }
-    // Truncated to half: a cut line or missing keys / lines.
-    test::writeBytes(file, std::vector<std::uint8_t>(original.begin(), original.begin() + static_cast<long>(original.size() / 2)));
+    // Truncated to about half, at a space inside a line: a cut line, missing keys or too few
+    // lines. (A cut at a line end, or inside the last number of a line, leaves a shorter file
+    // that is still well-formed: no text parser can tell.)
+    std::size_t cut = original.size() / 2;
+    while (cut > 1 && original[cut - 1] != ' ') --cut;
+    while (cut > 1 && original[cut - 1] == ' ') --cut;
+    test::writeBytes(file, std::vector<std::uint8_t>(original.begin(), original.begin() + static_cast<long>(cut)));
     EXPECT_THROW(openAndReadAll(dataset), Error);
     // NaN-filled: every number replaced.
     std::string text(original.begin(), original.end());

@@ -82,9 +82,10 @@ TEST(FrameVoxels, RejectsMismatchedScans) {
 
 TEST(FrameVoxels, FreeVoxelsLieOnTheRayAndExcludeEndpoints) {
   const VoxelGrid grid(0.1, 6.4);
-  const auto scan = scanOf({{3.05f, 0.05f, 0.05f}, {1.55f, 0.05f, 0.05f}}, {0, 1});
+  // Endpoints well inside voxels x = 30 and x = 15 (no float rounding at boundaries).
+  const auto scan = scanOf({{3.04f, 0.05f, 0.05f}, {1.54f, 0.05f, 0.05f}}, {0, 1});
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.translation() << 0.05, 0.0, 0.0;
+  T.translation() << 0.01, 0.0, 0.0;
   const FrameVoxels f = aggregateScan(scan, T, grid, 10, {0.5, 60.0, true});
   const auto free = freeVoxels(f, grid.resolution_m());
   ASSERT_FALSE(free.empty());
@@ -94,10 +95,10 @@ TEST(FrameVoxels, FreeVoxelsLieOnTheRayAndExcludeEndpoints) {
     EXPECT_EQ(g.y(), 0);
     EXPECT_EQ(g.z(), 0);
     EXPECT_GE(g.x(), 0);
-    EXPECT_LT(g.x(), 31);
-    EXPECT_NE(g.x(), 16);  // the near endpoint voxel (x = 1.60) stays occupied
+    EXPECT_LT(g.x(), 30);
+    EXPECT_NE(g.x(), 15);  // the near endpoint's voxel stays occupied
   }
-  EXPECT_EQ(free.size(), 30u);  // x = 0..30 except the endpoint at 16
+  EXPECT_EQ(free.size(), 29u);  // x = 0..29 except the endpoint at 15
   const auto tiles = touchedTiles(f, free, grid);
   EXPECT_EQ(tiles.size(), 1u);
 }

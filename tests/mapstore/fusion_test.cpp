@@ -47,6 +47,7 @@ TEST(Fusion, FirstObservationReproducesThePosterior) {
 
 TEST(Fusion, LogPosteriorSumAccumulatesAgreeingEvidence) {
   FusionParams params;
+  params.rule = FusionRule::kLogPosteriorSum;
   ClassBelief b;
   const auto p = peaked(10, 2, 0.4f);  // weak, but each frame agrees
   fuse(params, p, b);
@@ -58,6 +59,7 @@ TEST(Fusion, LogPosteriorSumAccumulatesAgreeingEvidence) {
 
 TEST(Fusion, ClampingLetsTheMapChangeItsMind) {
   FusionParams params;
+  params.rule = FusionRule::kLogPosteriorSum;
   params.max_deficit_nats = 4.0;
   ClassBelief b;
   for (int i = 0; i < 50; ++i) fuse(params, peaked(10, 1, 0.99f), b);
@@ -89,6 +91,7 @@ TEST(Fusion, MeanIsRobustToOneConfidentMistake) {
   FusionParams mean;
   mean.rule = FusionRule::kPosteriorMean;
   FusionParams logsum;
+  logsum.rule = FusionRule::kLogPosteriorSum;
   ClassBelief bm, bl;
   for (auto* rule_belief : {&bm, &bl}) {
     const FusionParams& p = rule_belief == &bm ? mean : logsum;
@@ -101,6 +104,7 @@ TEST(Fusion, MeanIsRobustToOneConfidentMistake) {
 
 TEST(Fusion, OneHotTruthIsFlooredNotInfinite) {
   FusionParams params;
+  params.rule = FusionRule::kLogPosteriorSum;
   ClassBelief b;
   std::vector<float> onehot(10, 0.0f);
   onehot[5] = 1.0f;

@@ -51,7 +51,7 @@ TEST(KdTree3f, RadiusFindsExactlyThePointsInside) {
   std::size_t found = 0;
   tree.radius(q, 4.0f, [&](std::uint32_t i, float d2) {
     EXPECT_LE(d2, 16.0f);
-    EXPECT_FLOAT_EQ((tree.point(i) - q).squaredNorm(), d2);
+    EXPECT_FLOAT_EQ((pts[i] - q).squaredNorm(), d2);
     ++found;
   });
   const auto expected = std::count_if(pts.begin(), pts.end(), [&](const auto& p) { return (p - q).squaredNorm() <= 16.0f; });

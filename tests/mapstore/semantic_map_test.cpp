@@ -248,12 +248,12 @@ TEST(SemanticMap, CostmapPricesClassesAndMarksUnknown) {
 
 TEST(SemanticMap, FusionBeatsSingleFrameLabels) {
   // The fused map, read back at every point of every frame, must beat the single-frame labels
-  // by a clear margin for the chosen rule; the report covers all three rules (docs/map.md).
+  // by a clear margin with every rule, most with the default; the report covers all three.
   test::StreetParams p = shortStreet(24);
   p.step_m = 1.0;
   test::StreetScene scene(p);
   const std::size_t k = ClassSet::defaultSet().numLeaves();
-  double logsum_mean = 0, single_mean = 0;
+  double default_mean = 0, single_mean = 0, best_mean = 0;
   for (FusionRule rule : {FusionRule::kLogPosteriorSum, FusionRule::kPosteriorMean, FusionRule::kArgmaxVote}) {
     MapOptions o = optionsAt(p.origin, 0.2);
     o.fusion.rule = rule;
@@ -267,12 +267,15 @@ TEST(SemanticMap, FusionBeatsSingleFrameLabels) {
       if (!std::isnan(s.iou[c]))
         std::cout << "[fusion]   " << ClassSet::defaultSet().info(ClassId(std::uint8_t(c))).name << ": " << s.iou[c]
                   << " -> " << f.iou[c] << "\n";
-    if (rule == FusionRule::kLogPosteriorSum) {
-      logsum_mean = f.mean;
+    EXPECT_GT(f.mean, s.mean + 0.15) << toString(rule);
+    if (rule == FusionParams{}.rule) {
+      default_mean = f.mean;
       single_mean = s.mean;
     }
+    best_mean = std::max(best_mean, f.mean);
   }
-  EXPECT_GT(logsum_mean, single_mean + 0.15);
+  EXPECT_GT(default_mean, single_mean + 0.25);
+  EXPECT_GE(default_mean, best_mean - 0.01) << "the default rule should be the best measured one";
 }
 
 TEST(SemanticMap, RemoveRunRebuildsFromTheOtherRuns) {

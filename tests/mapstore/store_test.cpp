@@ -36,7 +36,7 @@ TEST(MapStore, CreatesTheSchemaAndReadsMetaBack) {
   EXPECT_DOUBLE_EQ(s.meta().origin.lat_deg, 51.7);
   EXPECT_DOUBLE_EQ(s.meta().tile_size_m, 6.4);
   EXPECT_EQ(s.meta().model_id, "model-x");
-  EXPECT_EQ(s.meta().fusion.rule, FusionRule::kLogPosteriorSum);
+  EXPECT_EQ(s.meta().fusion.rule, FusionParams{}.rule);
   EXPECT_TRUE(s.integrityOk());
   sql::Database db(path, sql::Database::Mode::kReadOnly);
   EXPECT_EQ(db.scalarText("PRAGMA journal_mode"), "wal");

@@ -1,5 +1,6 @@
 #include "tests/mapstore/street_scene.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -134,10 +135,14 @@ LabelledScan noisyScan(const PointMatrix& points_lidar, const std::vector<ClassI
     std::uint64_t patch = mix(seed ^ mix(frame_index * 7919 + leaf_truth[k].value) ^
                               mix(std::uint64_t(std::floor(w.x() / 2) + 1e6) * 31 + std::uint64_t(std::floor(w.y() / 2) + 1e6)) ^
                               mix(std::uint64_t(std::floor(w.z() / 2) + 1e6)));
+    // A calibrated classifier: the patch's confidence p is drawn around 1 − error rate and the
+    // patch is right with probability p (Platt scaling makes confidences mean this).
+    const double spread = std::min(0.5, 2.0 * patch_error_rate);
+    const double p_right = std::clamp(1.0 - patch_error_rate + spread * (uniform(patch) - 0.5), 0.2, 1.0);
     ClassId shown = leaf_truth[k];
-    if (uniform(patch) < patch_error_rate)
+    if (uniform(patch) >= p_right)
       shown = ClassId(static_cast<std::uint8_t>((leaf_truth[k].value + 1 + std::uint64_t(uniform(patch) * double(k_leaves - 1))) % k_leaves));
-    const double peak = 0.35 + 0.6 * uniform(rng);
+    const double peak = std::clamp(p_right + 0.1 * (uniform(rng) - 0.5), 0.15, 0.99);
     double rest_total = 0;
     for (std::size_t c = 0; c < k_leaves; ++c) rest_total += scan.posterior(row, static_cast<Eigen::Index>(c)) = float(0.1 + uniform(rng));
     for (std::size_t c = 0; c < k_leaves; ++c) scan.posterior(row, static_cast<Eigen::Index>(c)) *= float((1 - peak) / rest_total);

@@ -2,9 +2,9 @@
 // A synthetic street with exact ground truth for map-store tests and benchmarks: a road
 // (tarmac) between pavements, a brick wall on the left (+y), a concrete wall on the right
 // (−y), parked vehicles and bushes, scanned by a 32-beam lidar driving along +x. Labels are
-// the truth corrupted like a segment-voting classifier errs: whole 2 m patches of one class
-// are mislabelled together in a frame (independently across frames), with posteriors of
-// random strength. Deterministic for a seed.
+// the truth corrupted like a calibrated segment-voting classifier errs: whole 2 m patches of
+// one class are mislabelled together in a frame (independently across frames), and a patch
+// labelled with confidence p is right with probability p. Deterministic for a seed.
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <vector>
@@ -22,7 +22,7 @@ struct StreetParams {
   double azimuth_step_deg = 0.5;
   double max_range_m = 40.0;
   double range_noise_m = 0.01;  // 1σ
-  double patch_error_rate = 0.3;  // probability a 2 m patch is mislabelled in one frame
+  double patch_error_rate = 0.3;  // mean probability a 2 m patch is mislabelled in one frame
   std::uint64_t seed = 1;
   GeoPoint origin{51.75197, -1.25775, 110.0};
 };

@@ -278,12 +278,12 @@ TEST(Labeller, RejectsInconsistentFramesAndOptions) {
   EXPECT_THROW(Labeller(nullptr), Error);
 }
 
-TEST(Labeller, RealKittiFrameLabelsOnlyInFrustumPoints) {
-  SEMMAP_SHARED_OR_SKIP(drive, "kitti-raw/2011_09_26/2011_09_26_drive_0052_sync");
+/// Labels frame 0 of a KITTI raw drive folder and checks the mechanics on real data (not
+/// accuracy: KITTI raw has no labels). Uses the shipped model when there is one, otherwise the
+/// synthetic one.
+void labelRealKittiFrame(const std::string& drive) {
   const Frame frame = openSource(drive)->frame(0);
   ASSERT_GT(frame.points_lidar.rows(), 100000);
-  // The shipped model when there is one; otherwise the synthetic one (this checks the
-  // mechanics on real data, not accuracy: KITTI raw has no labels).
   std::shared_ptr<const Model> model = syntheticModel();
   std::ifstream shipped(test::sourceDir() + "/models/default.smm", std::ios::binary);
   if (shipped) model = std::make_shared<const Model>(Model::read(shipped, "models/default.smm"));
@@ -292,6 +292,17 @@ TEST(Labeller, RealKittiFrameLabelsOnlyInFrustumPoints) {
   EXPECT_EQ(sortedSources(scan), visibleRows(frame, LabellerOptions{}));
   EXPECT_GT(scan.size(), 10000u);
   EXPECT_LT(scan.size(), static_cast<std::size_t>(frame.points_lidar.rows()) / 3);
+}
+
+TEST(Labeller, RealKittiFrameLabelsOnlyInFrustumPoints) {
+  SEMMAP_SHARED_OR_SKIP(drive, "kitti-raw/2011_09_26/2011_09_26_drive_0052_sync");
+  labelRealKittiFrame(drive);
+}
+
+TEST(Labeller, ShippedKittiSampleLabelsOnlyInFrustumPoints) {
+  const std::string drive = test::sourceDir() + "/data/sample/kitti-raw/2011_09_26/2011_09_26_drive_0052_sync";
+  if (!std::ifstream(drive + "/velodyne_points/data/0000000000.bin")) GTEST_SKIP() << "no shipped sample at " << drive;
+  labelRealKittiFrame(drive);
 }
 
 }  // namespace

@@ -45,6 +45,21 @@ TEST(Segmentation, SeparatesTwoColourRegions) {
   }
 }
 
+TEST(Segmentation, RegionOfInterestKeepsFullImageCoordinates) {
+  const cv::Mat image = twoRegions(160, 80);
+  SegmentationOptions o;
+  o.min_size_px = 200;
+  // Only the right 100 columns: 20 red columns and the blue half.
+  const ImageSegmentation seg = segmentImage(image, o, cv::Rect(60, 10, 100, 60));
+  EXPECT_EQ(seg.origin_px, cv::Point(60, 10));
+  EXPECT_EQ(seg.labels.cols, 50);
+  EXPECT_EQ(seg.labels.rows, 30);
+  EXPECT_NE(seg.segmentAt({65, 40}), seg.segmentAt({140, 40}));
+  EXPECT_EQ(seg.segmentAt({0, 0}), seg.segmentAt({65, 12}));  // outside: clamped to the region
+  // A region outside the image means the whole image.
+  EXPECT_EQ(segmentImage(image, o, cv::Rect(500, 500, 10, 10)).labels.cols, 80);
+}
+
 TEST(Segmentation, LargerKGivesFewerSegments) {
   cv::Mat image(120, 160, CV_8UC3);
   cv::randu(image, cv::Scalar::all(0), cv::Scalar::all(255));

@@ -6,13 +6,20 @@ add_dependencies(semmap_server_tests semmap)
 
 # learning: eval regression on a recorded log against a committed baseline
 target_sources(semmap_server_tests PRIVATE
+  eval_regression_test.cpp
 )
+target_link_libraries(semmap_server_tests PRIVATE nlohmann_json::nlohmann_json)
 
 # map store: SIGKILL crash test of ingest, CLI query/export
 target_sources(semmap_server_tests PRIVATE
   ingest_crash_test.cpp
+  kitti_fusion_test.cpp
+  ${PROJECT_SOURCE_DIR}/tests/mapstore/street_scene.cpp
 )
 
 # server: semmapd end-to-end (live source, queries, SIGTERM, reopen)
 target_sources(semmap_server_tests PRIVATE
+  semmapd_e2e_test.cpp
 )
+target_link_libraries(semmap_server_tests PRIVATE semmap::api opencv_imgcodecs)
+add_dependencies(semmap_server_tests semmapd)

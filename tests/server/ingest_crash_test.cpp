@@ -3,12 +3,14 @@
 // commit the ingest had reported; then let the same ingest resume to the end, with no
 // duplicate frame and the map readable by `semmap map-info --check`.
 #include <fcntl.h>
+#include <poll.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <filesystem>
@@ -56,9 +58,26 @@ Child spawn(const std::vector<std::string>& args) {
   return {pid, fds[0]};
 }
 
+/// Reads the child's stdout into `out` until it holds `lines` more newlines than before, the
+/// child closes it, or `timeout` passes.
+void readLines(const Child& c, std::string* out, std::size_t lines, std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  std::size_t seen = 0;
+  char buf[4096];
+  while (seen < lines) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    if (left.count() <= 0) return;
+    pollfd pfd{c.out_fd, POLLIN, 0};
+    if (poll(&pfd, 1, static_cast<int>(left.count())) <= 0) return;
+    const ssize_t n = read(c.out_fd, buf, sizeof(buf));
+    if (n <= 0) return;
+    out->append(buf, static_cast<std::size_t>(n));
+    seen += static_cast<std::size_t>(std::count(buf, buf + n, '\n'));
+  }
+}
+
 /// Reads everything the child wrote (it has exited or been killed) and reaps it.
-std::string drainAndWait(const Child& c, int* status) {
-  std::string out;
+std::string drainAndWait(const Child& c, int* status, std::string out = {}) {
   char buf[4096];
   for (ssize_t n; (n = read(c.out_fd, buf, sizeof(buf))) > 0;) out.append(buf, static_cast<std::size_t>(n));
   close(c.out_fd);
@@ -103,18 +122,27 @@ TEST(IngestCrash, SurvivesSigkillAtRandomMomentsAndResumes) {
                           "&seed=11&beams=16&azimuth_step_deg=0.72&width=96&height=32";
   const std::vector<std::string> args = {semmap, "ingest", uri, "--truth", "--map", db,
                                          "--resolution-m", "0.2", "--print-commits"};
+  // Kill points: most after a random number of reported commits plus a random delay (inside a
+  // frame's labelling, its transaction or the tile flush), some before the first commit.
   std::mt19937 rng(20261213);
-  std::uniform_int_distribution<int> delay_ms(40, 900);
+  std::uniform_int_distribution<int> delay_ms(0, 150), commits_before(0, 4);
+  std::bernoulli_distribution early(0.2);
   std::set<long long> committed;
   const auto t0 = std::chrono::steady_clock::now();
   int kills = 0;
   for (; kills < 15 && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(45); ++kills) {
     const Child c = spawn(args);
     ASSERT_GT(c.pid, 0);
-    std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms(rng)));
+    std::string out;
+    if (early(rng)) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms(rng) * 3));
+    } else {
+      readLines(c, &out, static_cast<std::size_t>(1 + commits_before(rng)), std::chrono::seconds(10));
+      std::this_thread::sleep_for(std::chrono::milliseconds(delay_ms(rng)));
+    }
     kill(c.pid, SIGKILL);
     int status = 0;
-    const auto stamps = committedStamps(drainAndWait(c, &status));
+    const auto stamps = committedStamps(drainAndWait(c, &status, out));
     committed.insert(stamps.begin(), stamps.end());
     if (!std::filesystem::exists(db)) continue;  // killed before the map was created
     std::string integrity;

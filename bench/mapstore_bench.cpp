@@ -1,0 +1,292 @@
+// Map store benchmarks (issue 4): integrate a KITTI-size labelled scan at 0.1 m (endpoint
+// updates; free-space ray casting against stock octomap::OcTree::insertPointCloud on the same
+// points), nearest-class query latency on a 1 km synthetic drive, memory per km, and the
+// fusion report (per-class IoU, single-frame vs fused) on synthetic drives and SemanticKITTI.
+//
+// Run: build/bench/semmap_mapstore_bench [--benchmark_filter=...]; the report sections after
+// the Google Benchmark table are measured in the same process.
+#include <benchmark/benchmark.h>
+#include <octomap/OcTree.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <random>
+
+#include "drivers/source.hpp"
+#include "mapstore/semantic_map.hpp"
+#include "pipeline/error.hpp"
+#include "tests/mapstore/street_scene.hpp"
+
+namespace semmap {
+namespace {
+
+std::string scratch(const std::string& tag) {
+  const auto dir = std::filesystem::temp_directory_path() / ("semmap-mapstore-bench-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const auto p = dir / (tag + ".db");
+  std::filesystem::remove(p);
+  return p.string();
+}
+
+/// A KITTI-size labelled scan: 32 beams at 0.55° ≈ the ~20k points a KITTI frame has inside
+/// the camera's view.
+test::StreetParams kittiSize(double length_m) {
+  test::StreetParams p;
+  p.length_m = length_m;
+  p.step_m = 1.0;
+  p.beams = 32;
+  p.azimuth_step_deg = 0.55;
+  p.max_range_m = 60.0;
+  return p;
+}
+
+const std::vector<test::SyntheticFrame>& benchFrames() {
+  static const std::vector<test::SyntheticFrame> frames = [] {
+    test::StreetScene scene(kittiSize(20));
+    std::vector<test::SyntheticFrame> f;
+    for (std::size_t i = 0; i < scene.frames(); ++i) f.push_back(scene.frame(i));
+    return f;
+  }();
+  return frames;
+}
+
+MapOptions mapOptions(const GeoPoint& origin) {
+  MapOptions o;
+  o.origin = origin;
+  o.resolution_m = 0.1;
+  o.tile_size_m = 64.0;
+  return o;
+}
+
+void integrateLoop(benchmark::State& state, bool ray_cast) {
+  const auto& frames = benchFrames();
+  auto map = SemanticMap::open(scratch(ray_cast ? "ray" : "endpoints"), mapOptions(frames[0].pose.enu_origin.value()));
+  const auto run = map->beginRun("bench", "noisy");
+  IntegrateOptions io;
+  io.ray_cast_free_space = ray_cast;
+  std::int64_t stamp = 1;
+  std::size_t i = 0, points = 0;
+  for (auto _ : state) {
+    LabelledScan scan = frames[i % frames.size()].scan;
+    scan.stamp_ns = stamp++;
+    points += scan.size();
+    benchmark::DoNotOptimize(map->integrate(run, scan, frames[i % frames.size()].pose, io));
+    ++i;
+  }
+  state.counters["points/scan"] = double(points) / double(i);
+}
+
+void BM_IntegrateEndpoints(benchmark::State& state) { integrateLoop(state, false); }
+void BM_IntegrateRayCast(benchmark::State& state) { integrateLoop(state, true); }
+
+octomap::Pointcloud worldCloud(const test::SyntheticFrame& f) {
+  octomap::Pointcloud cloud;
+  for (Eigen::Index k = 0; k < f.scan.points_lidar.rows(); ++k) {
+    const Eigen::Vector3d w = f.pose.T_world_lidar * f.scan.points_lidar.row(k).head<3>().transpose().cast<double>();
+    cloud.push_back(float(w.x()), float(w.y()), float(w.z()));
+  }
+  return cloud;
+}
+
+void BM_OctomapInsertPointCloud(benchmark::State& state) {
+  const auto& frames = benchFrames();
+  std::vector<octomap::Pointcloud> clouds;
+  for (const auto& f : frames) clouds.push_back(worldCloud(f));
+  octomap::OcTree tree(0.1);
+  std::size_t i = 0;
+  for (auto _ : state) {
+    const auto& f = frames[i % frames.size()];
+    const Eigen::Vector3d o = f.pose.T_world_lidar.translation();
+    tree.insertPointCloud(clouds[i % frames.size()], octomap::point3d(float(o.x()), float(o.y()), float(o.z())), 60.0);
+    ++i;
+  }
+}
+
+BENCHMARK(BM_IntegrateEndpoints)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_IntegrateRayCast)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_OctomapInsertPointCloud)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+
+// ---- the report sections --------------------------------------------------------------------
+
+double rssMb() {
+  std::ifstream in("/proc/self/status");
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind("VmRSS:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+  return 0;
+}
+
+double fileMb(const std::string& db) {
+  double bytes = 0;
+  for (const char* suffix : {"", "-wal"})
+    if (std::filesystem::exists(db + suffix)) bytes += double(std::filesystem::file_size(db + suffix));
+  return bytes / (1 << 20);
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0 : v[v.size() / 2];
+}
+
+void reportRayCastRatio() {
+  const auto& frames = benchFrames();
+  auto map = SemanticMap::open(scratch("ratio"), mapOptions(frames[0].pose.enu_origin.value()));
+  const auto run = map->beginRun("ratio", "noisy");
+  IntegrateOptions io;
+  io.ray_cast_free_space = true;
+  octomap::OcTree tree(0.1);
+  std::vector<double> ours, stock;
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    map->integrate(run, frames[i].scan, frames[i].pose, io);
+    const auto t1 = std::chrono::steady_clock::now();
+    const Eigen::Vector3d o = frames[i].pose.T_world_lidar.translation();
+    tree.insertPointCloud(worldCloud(frames[i]), octomap::point3d(float(o.x()), float(o.y()), float(o.z())), 60.0);
+    const auto t2 = std::chrono::steady_clock::now();
+    ours.push_back(std::chrono::duration<double, std::milli>(t1 - t0).count());
+    stock.push_back(std::chrono::duration<double, std::milli>(t2 - t1).count());
+  }
+  std::cout << "\n[ray-cast] " << frames.size() << " frames of " << frames[0].scan.size()
+            << " points: semmap integrate (ray cast, incl. SQLite commit) median " << median(ours)
+            << " ms, octomap::OcTree::insertPointCloud (incl. point conversion) median " << median(stock)
+            << " ms, ratio " << median(ours) / median(stock) << "\n";
+}
+
+void reportOneKilometre() {
+  const test::StreetParams p = kittiSize(1000);
+  test::StreetScene scene(p);
+  const std::string db = scratch("km");
+  const double rss0 = rssMb();
+  auto map = SemanticMap::open(db, mapOptions(p.origin));
+  const auto run = map->beginRun("1km", "noisy");
+  const auto t0 = std::chrono::steady_clock::now();
+  double integrate_ms = 0;
+  for (std::size_t i = 0; i < scene.frames(); ++i) {
+    const auto f = scene.frame(i);
+    const auto a = std::chrono::steady_clock::now();
+    map->integrate(run, f.scan, f.pose);
+    integrate_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count();
+  }
+  map->flush();
+  const double build_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const MapInfo info = map->info();
+  const double rss1 = rssMb();
+  const ClassId pavement = *map->classes().find("pavement");
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> along(0.0, 1000.0), across(-3.5, 3.5);
+  std::vector<double> latency_ms;
+  for (int q = 0; q < 2000; ++q) {
+    NearestQuery nq;
+    nq.at_enu = Eigen::Vector3d(along(rng), across(rng), 0.5);
+    nq.cls = pavement;
+    const auto a = std::chrono::steady_clock::now();
+    const auto hits = map->nearest(nq);
+    latency_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count());
+    benchmark::DoNotOptimize(hits);
+  }
+  std::sort(latency_ms.begin(), latency_ms.end());
+  std::cout << "[1 km] " << scene.frames() << " frames at 0.1 m built in " << build_s << " s (integrate mean "
+            << integrate_ms / double(scene.frames()) << " ms/frame): " << info.voxels << " labelled voxels, " << info.tiles
+            << " tiles\n[1 km] memory: tiles in RAM (estimate) " << double(info.loaded_bytes) / (1 << 20)
+            << " MB, process RSS growth " << rss1 - rss0 << " MB, file (db + wal) " << fileMb(db) << " MB\n"
+            << "[1 km] nearest pavement, 2000 random queries on the drive: median " << latency_ms[latency_ms.size() / 2]
+            << " ms, p95 " << latency_ms[latency_ms.size() * 95 / 100] << " ms, max " << latency_ms.back() << " ms\n";
+}
+
+struct FusionRow {
+  test::IouReport single, fused;
+};
+
+FusionRow fuseAndScore(const std::vector<test::SyntheticFrame>& frames, const GeoPoint& origin, FusionRule rule,
+                       double resolution_m, const std::string& tag) {
+  MapOptions o = mapOptions(origin);
+  o.resolution_m = resolution_m;
+  o.fusion.rule = rule;
+  auto map = SemanticMap::open(scratch(tag + toString(rule)), o);
+  const auto run = map->beginRun(tag, "noisy");
+  for (const auto& f : frames) map->integrate(run, f.scan, f.pose);
+  std::vector<ClassId> truth, single, fused;
+  for (const auto& f : frames)
+    for (std::size_t k = 0; k < f.scan.size(); ++k) {
+      const Eigen::Vector3d w =
+          f.pose.T_world_lidar * f.scan.points_lidar.row(Eigen::Index(k)).head<3>().transpose().cast<double>();
+      truth.push_back(f.truth[k]);
+      single.push_back(f.scan.class_id[k]);
+      const auto hit = map->voxelAt(w);
+      fused.push_back(hit ? hit->cls : kIgnored);  // an inner-node answer counts as wrong
+    }
+  const std::size_t k = map->classes().numLeaves();
+  return {test::computeIou(truth, single, k), test::computeIou(truth, fused, k)};
+}
+
+void printFusion(const std::string& title, const std::vector<test::SyntheticFrame>& frames, const GeoPoint& origin,
+                 double resolution_m) {
+  const ClassSet& cs = ClassSet::defaultSet();
+  std::cout << "\n[fusion] " << title << " (" << frames.size() << " frames, " << resolution_m << " m voxels)\n";
+  bool header = false;
+  for (FusionRule rule : {FusionRule::kLogPosteriorSum, FusionRule::kPosteriorMean, FusionRule::kArgmaxVote}) {
+    const FusionRow r = fuseAndScore(frames, origin, rule, resolution_m, title.substr(0, 4));
+    if (!header) {
+      std::cout << "[fusion]   single-frame                 mIoU " << r.single.mean << " |";
+      for (std::size_t c = 0; c < r.single.iou.size(); ++c)
+        if (!std::isnan(r.single.iou[c])) std::cout << " " << cs.info(ClassId(std::uint8_t(c))).name << " " << r.single.iou[c];
+      std::cout << "\n";
+      header = true;
+    }
+    std::cout << "[fusion]   fused " << toString(rule) << std::string(23 - std::string(toString(rule)).size(), ' ')
+              << "mIoU " << r.fused.mean << " |";
+    for (std::size_t c = 0; c < r.fused.iou.size(); ++c)
+      if (!std::isnan(r.single.iou[c])) std::cout << " " << cs.info(ClassId(std::uint8_t(c))).name << " " << r.fused.iou[c];
+    std::cout << "\n";
+  }
+}
+
+void reportFusion() {
+  for (std::uint64_t seed : {1ull, 2ull}) {
+    test::StreetParams p = kittiSize(40);
+    p.seed = seed;
+    test::StreetScene scene(p);
+    std::vector<test::SyntheticFrame> frames;
+    for (std::size_t i = 0; i < scene.frames(); ++i) frames.push_back(scene.frame(i));
+    printFusion("synthetic street seed " + std::to_string(seed) + ", 30% patch errors", frames, p.origin, 0.1);
+  }
+  const std::filesystem::path kitti = std::filesystem::path(SEMMAP_SOURCE_DIR) / "../shared/data/semantic-kitti/sequences/00";
+  if (!std::filesystem::exists(kitti)) {
+    std::cout << "[fusion] SemanticKITTI not found at " << kitti << ": skipped\n";
+    return;
+  }
+  try {
+    const auto source = openSource(kitti.string());
+    std::vector<test::SyntheticFrame> frames;
+    for (std::size_t i = 0; i < source->size(); ++i) {
+      Frame f = source->frame(i);
+      if (f.point_labels.empty() || !f.pose) continue;  // frames 3-5 carry no labels
+      test::SyntheticFrame s;
+      s.pose = *f.pose;
+      s.scan = test::noisyScan(f.points_lidar, f.point_labels, f.pose->T_world_lidar, i, 5, 0.3, ClassSet::defaultSet(), &s.truth);
+      s.scan.stamp_ns = f.stamp_ns + 1;
+      frames.push_back(std::move(s));
+    }
+    const GeoPoint origin = source->info().geo_origin.value_or(GeoPoint{48.98254, 8.39036, 116.38});
+    printFusion("SemanticKITTI seq 00 (real scans and poses, simulated 30% patch label errors)", frames, origin, 0.1);
+  } catch (const Error& e) {
+    std::cout << "[fusion] SemanticKITTI: " << e.what() << "\n";
+  }
+}
+
+}  // namespace
+}  // namespace semmap
+
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  semmap::reportRayCastRatio();
+  semmap::reportFusion();
+  semmap::reportOneKilometre();
+  return 0;
+}

@@ -1,0 +1,105 @@
+#pragma once
+// Targetless refinement of the extrinsic from ordinary street frames: maximise the
+// edge-alignment score (edge_alignment.hpp) over several frames, after Levinson & Thrun (RSS
+// 2013), who search a grid of small moves.
+//
+// The sharp score that locates the optimum precisely (full resolution, narrow spread, local edge
+// density removed) has a narrow basin in pan and tilt: textured street scenes (foliage) leave
+// little gradient half a degree away, while broader, blurrier scores are pulled towards edge-dense
+// regions. So the search is in two parts, with the sharp score throughout:
+//   1. exhaustive grid scans of blocks of parameters around the current estimate, alternating
+//      rotation (tilt and pan finely — they shift the whole image — roll coarsely) and translation,
+//      each block with a smaller range and step than the last;
+//   2. a coarse-to-fine local search over all six degrees of freedom: at each level every
+//      combination of {−step, 0, +step} (3⁶ − 1 = 728 neighbours) is scored, the search moves to
+//      the best until none improves, then the steps shrink.
+// The search moves the camera: T = exp(δ) · T_start, δ = (rotation vector, translation) in the
+// camera frame (x right, y down, z forward), so rotation steps turn the image about its optical
+// centre.
+#include <Eigen/Geometry>
+#include <array>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "pipeline/calib/edge_alignment.hpp"
+#include "pipeline/frame.hpp"
+
+namespace semmap::calib {
+
+/// A grid over some of the six parameters (rotation about camera x, y, z [deg], translation
+/// along camera x, y, z [m]): each is scanned over ±range in steps of `step`; range 0 = fixed.
+struct ScanBlock {
+  std::array<double, 6> range{};
+  std::array<double, 6> step{};
+};
+
+struct DriftStage {
+  double rotation_step_deg = 0.25;
+  double translation_step_m = 0.02;
+  /// Moves allowed at this level before it gives up improving.
+  int max_moves = 12;
+};
+
+struct DriftRefineOptions {
+  /// Score used throughout (full resolution, γ = 0.9, local density removed).
+  EdgeAlignmentOptions scoring = sharpScoring();
+  /// Part 1, in order (the default covers starts up to ~3° and ~12 cm off): tilt / pan ±3° by
+  /// 0.1° with roll ±3° by 1°; translation ±12 cm by 2 cm; tilt / pan ±0.6° by 0.05° with roll
+  /// ±1° by 0.25°; translation ±3 cm by 1 cm.
+  std::vector<ScanBlock> scans = defaultScans();
+  /// Part 2, coarse to fine: 0.25° / 2 cm, 0.1° / 1 cm, 0.05° / 5 mm.
+  std::vector<DriftStage> stages = {{0.25, 0.02, 12}, {0.1, 0.01, 12}, {0.05, 0.005, 12}};
+
+  /// De-skew scans with the lidar's velocity from neighbouring frames' poses (when the frames
+  /// carry poses and stamps less than max_pose_gap_s apart), see SweepMotion.
+  bool deskew = true;
+  double max_pose_gap_s = 0.5;
+  double sweep_period_s = 0.1;
+
+  static EdgeAlignmentOptions sharpScoring();
+  static std::vector<ScanBlock> defaultScans();
+  bool isValid(std::string* why = nullptr) const;
+};
+
+struct DriftRefineResult {
+  /// The correction found, applied on the camera side: T_refined = correction · T_start (for
+  /// every frame's own start). The identity when nothing improved.
+  Eigen::Isometry3d correction = Eigen::Isometry3d::Identity();
+  /// correction · T_start of the first frame (all frames, for one rig).
+  Eigen::Isometry3d T_camera_lidar = Eigen::Isometry3d::Identity();
+  double initial_score = 0.0;  // at the start, with the last stage's scoring
+  double final_score = 0.0;
+  int evaluations = 0;         // score evaluations (each over all frames)
+  int moves = 0;
+  std::vector<Eigen::Isometry3d> stage_corrections;  // after each scan block, then each level
+};
+
+/// Refines the extrinsic of frames taken with one rig. `T_start` holds one start per frame —
+/// usually all equal; datasets whose frames carry their own calibrations (KITTI object) keep
+/// them, and one common correction is sought. Frames without an image or scan are skipped.
+/// Preconditions: T_start.size() == frames.size(); at least one usable frame.
+DriftRefineResult refineExtrinsic(const std::vector<Frame>& frames, const std::vector<Eigen::Isometry3d>& T_start,
+                                  const DriftRefineOptions& options = {});
+
+/// The same with one start for every frame.
+DriftRefineResult refineExtrinsic(const std::vector<Frame>& frames, const Eigen::Isometry3d& T_start,
+                                  const DriftRefineOptions& options = {});
+
+/// Frames prepared for scoring, each with its own reference extrinsic; frames without an image
+/// or scan are skipped (their entries are left out of both outputs).
+struct PreparedFrames {
+  std::vector<EdgeFrame> frames;
+  std::vector<Eigen::Isometry3d> T_reference;
+};
+PreparedFrames prepareEdgeFrames(const std::vector<Frame>& frames, const std::vector<Eigen::Isometry3d>& T_reference,
+                                 const EdgeAlignmentOptions& scoring, const std::vector<std::optional<SweepMotion>>& motion = {});
+
+/// The lidar's velocity at each frame from its neighbours' poses (central differences), where
+/// poses and stamps allow; nullopt elsewhere.
+std::vector<std::optional<SweepMotion>> sweepMotions(const std::vector<Frame>& frames, double max_gap_s, double period_s);
+
+/// Mean score of the prepared frames under correction · T_reference_i.
+double correctedScore(const PreparedFrames& prepared, const Eigen::Isometry3d& correction);
+
+}  // namespace semmap::calib

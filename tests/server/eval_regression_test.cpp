@@ -1,0 +1,102 @@
+// Accuracy regression of the shipped model: `semmap eval --json` on (1) a semmap log recorded at
+// test time from a fixed synthetic street seed and (2) real frames held out of training
+// (SemanticKITTI 00/000002, CamVid holdouts; skipped without ../shared), compared with baselines
+// committed in tests/data/baselines/. A class's precision or recall dropping by more than the
+// baseline's stated tolerance fails; improvements pass (and are printed, so the baseline can be
+// raised). Regenerate a baseline with the command stored in it.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+
+#include "tests/common/test_data.hpp"
+
+namespace semmap {
+namespace {
+
+std::string semmapBinary() {
+  const char* dir = std::getenv("SEMMAP_BUILD_DIR");
+  if (dir) return std::string(dir) + "/server/semmap";
+  // Run by hand: the test binary lives in <build>/tests/server/.
+  return (std::filesystem::canonical("/proc/self/exe").parent_path().parent_path().parent_path() / "server" / "semmap").string();
+}
+
+std::string quote(const std::string& s) { return "'" + s + "'"; }
+
+/// Runs a command, returns its exit status; stdout goes to `out_file`.
+int run(const std::string& command, const std::string& out_file) {
+  const std::string full = command + " > " + quote(out_file) + " 2> " + quote(out_file + ".err");
+  return std::system(full.c_str());
+}
+
+nlohmann::json readJson(const std::string& path) {
+  std::ifstream in(path);
+  EXPECT_TRUE(in.good()) << "cannot read " << path;
+  return nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+}
+
+nlohmann::json evalJson(const std::string& data, const std::string& tag) {
+  const std::string dir = test::tempDir(tag);
+  const std::string out = dir + "/eval.json";
+  const std::string model = test::sourceDir() + "/models/default.smm";
+  const int status = run(quote(semmapBinary()) + " eval " + quote(data) + " --model " + quote(model) + " --json", out);
+  EXPECT_EQ(status, 0) << "semmap eval failed; see " << out << ".err";
+  return readJson(out);
+}
+
+/// Every baseline class with enough support must keep its precision and recall within the
+/// tolerance; supports must match exactly (else the data, not the model, changed).
+void compareWithBaseline(const nlohmann::json& now, const nlohmann::json& base, const std::string& what) {
+  ASSERT_TRUE(now.is_object()) << what << ": no JSON from semmap eval";
+  const double tol = base.at("regression").at("tolerance").get<double>();
+  const double min_support = base.at("regression").at("min_support").get<double>();
+  EXPECT_EQ(now.at("frames"), base.at("frames")) << what;
+  const double ge_now = now.at("ground_error").get<double>(), ge_base = base.at("ground_error").get<double>();
+  EXPECT_LE(ge_now, ge_base + tol) << what << ": ground / non-ground error rose";
+  for (const char* table : {"classes", "pointwise", "meta"}) {
+    for (const auto& [name, b] : base.at(table).items()) {
+      if (b.at("support").get<double>() < min_support) continue;
+      ASSERT_TRUE(now.at(table).contains(name)) << what << ": " << table << "." << name << " missing";
+      const auto& n = now.at(table).at(name);
+      EXPECT_EQ(n.at("support").get<double>(), b.at("support").get<double>())
+          << what << ": " << table << "." << name << " support changed: the data changed, regenerate the baseline ("
+          << base.at("regression").at("regenerate").get<std::string>() << ")";
+      for (const char* m : {"precision", "recall"}) {
+        if (b.at(m).is_null()) continue;
+        ASSERT_FALSE(n.at(m).is_null()) << what << ": " << table << "." << name << "." << m << " became undefined";
+        const double vn = n.at(m).get<double>(), vb = b.at(m).get<double>();
+        EXPECT_GE(vn, vb - tol) << what << ": " << table << "." << name << "." << m << " fell from " << vb << " to " << vn;
+        if (vn > vb + tol) std::cout << what << ": " << table << "." << name << "." << m << " improved " << vb << " -> " << vn << "\n";
+      }
+    }
+  }
+}
+
+TEST(EvalRegression, SyntheticLogMatchesBaseline) {
+  const nlohmann::json base = readJson(test::fixture("baselines/eval_sim_street.json"));
+  ASSERT_TRUE(base.is_object());
+  const std::string dir = test::tempDir("eval-regression-log");
+  const std::string log = dir + "/street.semlog";
+  const std::string uri = base.at("regression").at("source").get<std::string>();
+  ASSERT_EQ(run(quote(semmapBinary()) + " record " + quote(uri) + " --out " + quote(log), dir + "/record.txt"), 0)
+      << "semmap record failed; see " << dir << "/record.txt.err";
+  compareWithBaseline(evalJson(log, "eval-regression-sim"), base, "synthetic log");
+}
+
+TEST(EvalRegression, RealHeldOutFramesMatchBaseline) {
+  SEMMAP_SHARED_OR_SKIP(shared, "");
+  for (const char* name : {"eval_semantic_kitti_holdout.json", "eval_camvid_holdout.json"}) {
+    const nlohmann::json base = readJson(test::fixture(std::string("baselines/") + name));
+    ASSERT_TRUE(base.is_object()) << name;
+    const std::string data = shared + "/" + base.at("regression").at("source").get<std::string>();
+    compareWithBaseline(evalJson(data, "eval-regression-real"), base, name);
+  }
+}
+
+}  // namespace
+}  // namespace semmap
