@@ -139,6 +139,7 @@ class Connection final : public httplib::Stream {
       const Wait w = waitFor(fd_, POLLIN, stop_fd_, Clock::now() + std::chrono::milliseconds(idle_ms));
       if (w == Wait::kStopped) return {HeadState::kStopped, 0, {}};
       if (w != Wait::kReady) return {HeadState::kIdle, 0, {}};
+      if (receive() == Received::kClosed) return {HeadState::kClosed, 0, {}};  // read before polling again
     }
     const auto deadline = Clock::now() + std::chrono::milliseconds(options_.head_timeout_ms);
     while (true) {
@@ -149,8 +150,7 @@ class Connection final : public httplib::Stream {
       const Wait w = waitFor(fd_, POLLIN, -1, deadline);
       if (w == Wait::kTimeout)
         return {HeadState::kRejected, 0, {408, "head_timeout", "request head not received in time"}};
-      if (w != Wait::kReady) return {HeadState::kClosed, 0, {}};
-      if (receive() <= 0) return {HeadState::kClosed, 0, {}};
+      if (w != Wait::kReady || receive() == Received::kClosed) return {HeadState::kClosed, 0, {}};
     }
   }
 
@@ -193,9 +193,9 @@ class Connection final : public httplib::Stream {
     // Never past this request's body: what follows belongs to the next request.
     size = std::min(size, body_left_);
     if (size == 0) return 0;
-    if (pending() == 0) {
+    while (pending() == 0) {
       const auto deadline = std::min(body_deadline_, Clock::now() + std::chrono::milliseconds(options_.read_timeout_ms));
-      if (waitFor(fd_, POLLIN, -1, deadline) != Wait::kReady || receive() <= 0) return -1;
+      if (waitFor(fd_, POLLIN, -1, deadline) != Wait::kReady || receive() == Received::kClosed) return -1;
     }
     const std::size_t n = std::min(size, pending());
     std::memcpy(ptr, in_.data() + in_pos_, n);
@@ -242,13 +242,18 @@ class Connection final : public httplib::Stream {
     while (pending() >= 2 && in_[in_pos_] == '\r' && in_[in_pos_ + 1] == '\n') consume(2);
   }
 
-  ssize_t receive() {
+  enum class Received { kData, kAgain, kClosed };
+  /// One non-blocking recv into the buffer. kAgain: nothing there after all (poll said
+  /// readable spuriously); kClosed: end of stream or an error.
+  Received receive() {
     char buf[16384];
     while (true) {
       const ssize_t n = ::recv(fd_, buf, sizeof buf, MSG_DONTWAIT);
       if (n < 0 && errno == EINTR) continue;
-      if (n > 0) in_.append(buf, static_cast<std::size_t>(n));
-      return n;
+      if (n < 0 && (errno == EAGAIN || errno == EWOULDBLOCK)) return Received::kAgain;
+      if (n <= 0) return Received::kClosed;
+      in_.append(buf, static_cast<std::size_t>(n));
+      return Received::kData;
     }
   }
 

@@ -1,5 +1,6 @@
 #include "api/metrics.hpp"
 
+#include <algorithm>
 #include <bit>
 #include <cmath>
 #include <cstdio>
@@ -60,28 +61,37 @@ void sample(std::string& out, const std::string& name, const std::string& labels
 }  // namespace
 
 Histogram::Histogram(std::vector<double> upper_bounds_s)
-    : bounds_(std::move(upper_bounds_s)), counts_(bounds_.size() + 1, 0) {}
+    : bounds_(std::move(upper_bounds_s)), counts_(new std::atomic<std::uint64_t>[bounds_.size() + 1]) {
+  for (std::size_t i = 0; i <= bounds_.size(); ++i) counts_[i].store(0, std::memory_order_relaxed);
+}
 
 void Histogram::observe(double seconds) {
   std::size_t i = 0;
   while (i < bounds_.size() && seconds > bounds_[i]) ++i;
-  std::lock_guard lock(mutex_);
-  ++counts_[i];
-  sum_ += seconds;
-  ++count_;
+  counts_[i].fetch_add(1, std::memory_order_relaxed);
+  const double ns = std::max(0.0, seconds) * 1e9;
+  sum_ns_.fetch_add(static_cast<std::uint64_t>(std::min(ns, 1.8e19)), std::memory_order_relaxed);
 }
 
 void Histogram::render(std::string& out, const std::string& name, const std::string& labels) const {
-  std::lock_guard lock(mutex_);
   const std::string prefix = labels.empty() ? "" : labels + ",";
   std::uint64_t cumulative = 0;
   for (std::size_t i = 0; i <= bounds_.size(); ++i) {
-    cumulative += counts_[i];
+    cumulative += counts_[i].load(std::memory_order_relaxed);
     const std::string le = i < bounds_.size() ? number(bounds_[i]) : "+Inf";
     sample(out, name + "_bucket", prefix + "le=\"" + le + "\"", static_cast<double>(cumulative));
   }
-  sample(out, name + "_sum", labels, sum_);
-  sample(out, name + "_count", labels, static_cast<double>(count_));
+  // The count is the +Inf bucket as rendered, so the two always agree within one scrape.
+  sample(out, name + "_sum", labels, static_cast<double>(sum_ns_.load(std::memory_order_relaxed)) * 1e-9);
+  sample(out, name + "_count", labels, static_cast<double>(cumulative));
+}
+
+RouteMetrics::RouteMetrics(std::vector<double> bounds_s) : latency_(std::move(bounds_s)) {}
+
+void RouteMetrics::observe(int status, double seconds) {
+  const int s = std::clamp(status, kMinStatus, kMaxStatus);
+  by_status_[static_cast<std::size_t>(s - kMinStatus)].fetch_add(1, std::memory_order_relaxed);
+  latency_.observe(seconds);
 }
 
 Metrics::Metrics() : drift_bits_(std::bit_cast<std::uint64_t>(std::numeric_limits<double>::quiet_NaN())) {}
@@ -111,19 +121,14 @@ void Metrics::observeStage(std::string_view stage, double seconds) {
   h->observe(seconds);  // entries are never erased, so the pointer stays valid
 }
 
-void Metrics::observeRequest(std::string_view route, int status, double seconds) {
-  RouteStats* r = nullptr;
-  {
-    std::lock_guard lock(mutex_);
-    auto it = routes_.find(route);
-    if (it == routes_.end())
-      it = routes_.emplace(std::string(route), std::make_unique<RouteStats>(kRequestBuckets_s))
-               .first;
-    r = it->second.get();
-    ++r->by_status[status];
-  }
-  r->latency.observe(seconds);
+RouteMetrics& Metrics::route(std::string_view route) {
+  std::lock_guard lock(mutex_);
+  auto it = routes_.find(route);
+  if (it == routes_.end()) it = routes_.emplace(std::string(route), std::make_unique<RouteMetrics>(kRequestBuckets_s)).first;
+  return *it->second;  // entries are never erased
 }
+
+void Metrics::observeRequest(std::string_view name, int status, double seconds) { route(name).observe(status, seconds); }
 
 void Metrics::requestRejected(std::string_view reason) {
   std::lock_guard lock(mutex_);
@@ -164,13 +169,16 @@ std::string Metrics::renderPrometheus() const {
   for (const auto& [stage, h] : stages_) h->render(out, "semmap_stage_duration_seconds", "stage=\"" + escapeLabel(stage) + "\"");
   header(out, "semmap_http_requests_total", "counter", "HTTP requests answered, by route pattern and status.");
   for (const auto& [route, r] : routes_)
-    for (const auto& [status, n] : r->by_status)
-      sample(out, "semmap_http_requests_total",
-             "route=\"" + escapeLabel(route) + "\",status=\"" + std::to_string(status) + "\"", static_cast<double>(n));
+    for (std::size_t i = 0; i < r->by_status_.size(); ++i)
+      if (const std::uint64_t n = r->by_status_[i].load(std::memory_order_relaxed); n > 0)
+        sample(out, "semmap_http_requests_total",
+               "route=\"" + escapeLabel(route) + "\",status=\"" + std::to_string(RouteMetrics::kMinStatus + static_cast<int>(i)) +
+                   "\"",
+               static_cast<double>(n));
   header(out, "semmap_http_request_duration_seconds", "histogram",
          "Time from routing to response ready, by route pattern.");
   for (const auto& [route, r] : routes_)
-    r->latency.render(out, "semmap_http_request_duration_seconds", "route=\"" + escapeLabel(route) + "\"");
+    r->latency_.render(out, "semmap_http_request_duration_seconds", "route=\"" + escapeLabel(route) + "\"");
   header(out, "semmap_http_rejected_total", "counter",
          "Requests refused by the connection guard before routing, by reason.");
   for (const auto& [reason, n] : rejected_)

@@ -17,7 +17,8 @@
 
 namespace semmap::api {
 
-/// A cumulative histogram with fixed upper bounds [s] (the last bucket is +Inf).
+/// A cumulative histogram with fixed upper bounds [s] (the last bucket is +Inf). Lock-free:
+/// observe() is a handful of relaxed atomic adds.
 class Histogram {
  public:
   explicit Histogram(std::vector<double> upper_bounds_s);
@@ -27,10 +28,21 @@ class Histogram {
 
  private:
   std::vector<double> bounds_;
-  std::vector<std::uint64_t> counts_;  // one per bound, plus +Inf
-  double sum_ = 0;
-  std::uint64_t count_ = 0;
-  mutable std::mutex mutex_;
+  std::unique_ptr<std::atomic<std::uint64_t>[]> counts_;  // one per bound, plus +Inf
+  std::atomic<std::uint64_t> sum_ns_{0};
+};
+
+/// Request counts by status and a latency histogram of one route. Lock-free to update.
+class RouteMetrics {
+ public:
+  explicit RouteMetrics(std::vector<double> bounds_s);
+  void observe(int status, double seconds);
+
+ private:
+  friend class Metrics;
+  static constexpr int kMinStatus = 100, kMaxStatus = 599;
+  std::array<std::atomic<std::uint64_t>, kMaxStatus - kMinStatus + 1> by_status_{};
+  Histogram latency_;
 };
 
 class Metrics {
@@ -50,8 +62,12 @@ class Metrics {
   void observeStage(std::string_view stage, double seconds);
 
   // ---- HTTP ----
-  /// One request: `route` is the route pattern ("/v1/nearest"), never the raw path, so the
-  /// label set stays bounded whatever clients send.
+  /// The counters of a route, created on first use; the pointer stays valid for the life of
+  /// the registry. `route` is the route pattern ("/v1/nearest"), never the raw path, so the
+  /// label set stays bounded whatever clients send. Servers look routes up once and then
+  /// update them without any lock.
+  RouteMetrics& route(std::string_view route);
+  /// One request (looks the route up: prefer route(...).observe on hot paths).
   void observeRequest(std::string_view route, int status, double seconds);
   /// A request refused by the connection guard before routing ("header_too_long", ...).
   void requestRejected(std::string_view reason);
@@ -71,11 +87,6 @@ class Metrics {
   std::string renderPrometheus() const;
 
  private:
-  struct RouteStats {
-    explicit RouteStats(std::vector<double> bounds_s) : latency(std::move(bounds_s)) {}
-    std::map<int, std::uint64_t> by_status;
-    Histogram latency;
-  };
   std::atomic<std::uint64_t> frames_in_{0}, frames_labelled_{0}, frames_fused_{0}, frames_failed_{0};
   std::atomic<std::size_t> queue_depth_{0}, queue_capacity_{0};
   std::atomic<std::uint64_t> drift_bits_;
@@ -84,7 +95,7 @@ class Metrics {
   std::map<std::string, std::uint64_t, std::less<>> dropped_;
   std::map<std::string, std::uint64_t, std::less<>> rejected_;
   std::map<std::string, std::unique_ptr<Histogram>, std::less<>> stages_;
-  std::map<std::string, std::unique_ptr<RouteStats>, std::less<>> routes_;
+  std::map<std::string, std::unique_ptr<RouteMetrics>, std::less<>> routes_;
 };
 
 }  // namespace semmap::api

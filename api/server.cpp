@@ -155,7 +155,8 @@ struct ApiServer::Impl {
   /// Every route goes through here: access check, the one error mapping, metrics.
   template <class F>
   httplib::Server::Handler wrap(const char* route, Access access, F handler) {
-    return [this, route, access, handler](const httplib::Request& req, httplib::Response& res) {
+    RouteMetrics* counters = &metrics.route(route);
+    return [this, route, counters, access, handler](const httplib::Request& req, httplib::Response& res) {
       const auto t0 = Clock::now();
       Reply reply;
       try {
@@ -180,7 +181,7 @@ struct ApiServer::Impl {
         reply = errorReply(internalError());
       }
       apply(reply, res);
-      metrics.observeRequest(route, res.status, std::chrono::duration<double>(Clock::now() - t0).count());
+      counters->observe(res.status, std::chrono::duration<double>(Clock::now() - t0).count());
     };
   }
 

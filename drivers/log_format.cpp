@@ -213,8 +213,8 @@ void encodeFrame(Encoder& e, const Frame& f) {
   e.putBlob(f.pixel_labels.empty() ? std::vector<std::uint8_t>{} : encodePng(f.pixel_labels));
 }
 
-Frame decodeFrame(Decoder& d) {
-  Frame f;
+/// The fields before the bulk data (so that pose() need not decode images).
+void decodeFrameHead(Decoder& d, Frame& f) {
   f.stamp_ns = d.get<std::int64_t>("stamp_ns");
   f.id = d.getString("id");
   f.camera.K = d.getMatrix<3, 3>("camera.K");
@@ -231,6 +231,11 @@ Frame decodeFrame(Decoder& d) {
     pose.enu_origin = d.getGeo("pose.enu_origin");
     f.pose = std::move(pose);
   }
+}
+
+Frame decodeFrame(Decoder& d) {
+  Frame f;
+  decodeFrameHead(d, f);
   if (const auto png = d.getBlob("image"); !png.empty()) f.image_bgr = decodePng(png, CV_8UC3, d, "image");
   const auto n = d.get<std::uint64_t>("points.count");
   if (n > d.remaining() / (4 * sizeof(float))) d.fail("points", "count " + std::to_string(n) + " runs past the record");
@@ -343,6 +348,16 @@ class SemmapLogSource final : public FrameSource {
     requireFrameIndex(i, frames_.size(), path_.string());
     LogFile file(path_);  // one stream per call: frame() may run on several threads at once
     return readFrameRecord(file, frames_[i], i);
+  }
+
+  std::optional<Pose> pose(std::size_t i) const override {
+    requireFrameIndex(i, frames_.size(), path_.string());
+    LogFile file(path_);
+    const std::vector<std::uint8_t> payload = file.readPayload(frames_[i]);  // CRC-checked
+    Decoder d(payload, path_.string() + " frame record " + std::to_string(i));
+    Frame head;
+    decodeFrameHead(d, head);
+    return head.pose;
   }
 
  private:

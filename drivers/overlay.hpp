@@ -36,7 +36,7 @@ struct OverlayOptions {
 
 struct Rendering {
   cv::Mat image_bgr;
-  std::size_t points_drawn = 0;  // dots inside the picture
+  std::size_t points_drawn = 0;  // dots inside the picture (pixel-labels: labelled pixels)
   std::string kind;              // "projection", "birdseye", "pixel-labels"
 };
 

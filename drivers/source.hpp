@@ -27,7 +27,7 @@ struct SourceInfo {
   bool has_poses = false;
   int image_width = 0, image_height = 0;  // of the first frame; 0 if no images
   std::size_t points_per_scan = 0;        // of the first frame; 0 if no scans
-  std::string pose_source;                // "oxts", "poses.txt", "sim-gps-ins", ""
+  std::string pose_source;                // "oxts", "poses.txt", "poses.txt+oxts", "sim-gps-ins", ""
   std::optional<GeoPoint> geo_origin;     // ENU origin of the poses, when georeferenced
   std::string calibration_summary;        // one line, e.g. "fx=721.5 ... |t|=0.27 m"
   /// The true lidar→camera extrinsic, for sources that know it (synthetic scenes).
@@ -45,8 +45,9 @@ struct OpenOptions {
   std::optional<std::string> extrinsic_file;
   /// An OXTS folder (`.../DATE_drive_NNNN_sync/oxts`) that georeferences an odometry /
   /// SemanticKITTI sequence: OXTS frame i is odometry frame i (KITTI seq 00 = 2011_10_03 drive
-  /// 0027). Its IMU→Velodyne calibration (calib_imu_to_velo.txt) is looked up in calib_dir, then
-  /// in the date folder above the drive folder. Ignored by formats that are georeferenced already.
+  /// 0027); the odometry trajectory is moved rigidly onto those GPS/INS poses (see
+  /// drivers/kitti_odometry.hpp). Its IMU→Velodyne calibration (calib_imu_to_velo.txt) is looked
+  /// up in calib_dir, then in the date folder above the drive folder. Ignored by other formats.
   std::optional<std::string> oxts_dir;
 };
 

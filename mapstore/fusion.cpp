@@ -128,9 +128,14 @@ void fuse(const FusionParams& params, std::span<const float> posterior, ClassBel
     }
     case FusionRule::kPosteriorMean: fuseMean(ps, belief); break;
     case FusionRule::kArgmaxVote: {
-      std::array<double, kMaxMapClasses> onehot{};
-      onehot[static_cast<std::size_t>(std::max_element(ps.begin(), ps.end()) - ps.begin())] = 1.0;
-      fuseMean(std::span<const double>(onehot.data(), k), belief);
+      // One vote, shared by the classes tied at the maximum: a label given at an inner node
+      // (mass spread evenly over its leaves) votes for the node, not for its first leaf.
+      std::array<double, kMaxMapClasses> vote{};
+      const double top = *std::max_element(ps.begin(), ps.end());
+      double tied = 0;
+      for (std::size_t c = 0; c < k; ++c) tied += vote[c] = p[c] >= top - 1e-6 ? 1.0 : 0.0;
+      for (std::size_t c = 0; c < k; ++c) vote[c] /= tied;
+      fuseMean(std::span<const double>(vote.data(), k), belief);
       break;
     }
   }

@@ -13,7 +13,8 @@
 //                      renormalise; deficits are clamped at max_deficit_nats so the map can
 //                      change its mind when the world changes (like OctoMap's occupancy clamping).
 //   kPosteriorMean   — q = mean of the observed posteriors (robust to one confident mistake).
-//   kArgmaxVote      — q = fraction of observations whose arg-max was c (majority vote).
+//   kArgmaxVote      — q = fraction of observations whose arg-max was c (majority vote; an
+//                      observation tied between classes splits its vote among them).
 // The map uses kArgmaxVote by default: it measured best of the three on synthetic streets and
 // on SemanticKITTI with simulated segment-level label errors, calibrated or not (docs/map.md
 // has the per-class IoU table); the product over-trusts confident patch mistakes, the mean

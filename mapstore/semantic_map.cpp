@@ -197,10 +197,10 @@ SemanticMapImpl::SemanticMapImpl(const std::string& path, const MapOptions& opti
         const StoredMeta create = metaFor(options, classes);
         std::string why;
         const bool can_create = options.create_if_missing && options.isValid(&why);
-        if (!options.create_if_missing) why = "the map does not exist and create_if_missing is false";
         try {
           return std::make_unique<MapStore>(path, can_create ? &create : nullptr);
         } catch (const Error& e) {
+          if (!options.create_if_missing) throw;
           if (!can_create && (e.kind() == ErrorKind::kNotFound || e.kind() == ErrorKind::kInvalidArgument))
             throw Error(ErrorKind::kInvalidArgument, path, "cannot create the map: " + why);
           throw;

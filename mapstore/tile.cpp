@@ -63,13 +63,12 @@ void Tile::restore(std::span<const std::uint8_t> blob, const std::string& where)
   const auto payload = blob.subspan(kHeader);
   if (payload.size() != length || fnv1a(payload) != hash)
     throw Error(ErrorKind::kCorrupt, where, "tile tree truncated or damaged (length / checksum mismatch)");
+  if (payload.empty()) return;  // an empty tree
+  // Node data only (OctoMap's readData): the header's checks are ours, and OctoMap's own .ot
+  // reader would print to stderr.
   std::istringstream in(std::string(reinterpret_cast<const char*>(payload.data()), payload.size()));
-  std::unique_ptr<octomap::AbstractOcTree> read(octomap::AbstractOcTree::read(in));
-  auto* tree = dynamic_cast<SemanticOcTree*>(read.get());
-  if (!tree || std::abs(tree->getResolution() - grid_.resolution_m()) > 1e-12)
-    throw Error(ErrorKind::kCorrupt, where, "tile tree is not a SemanticOcTree at the map's resolution");
-  read.release();
-  tree_.reset(tree);
+  tree_->readData(in);
+  if (!in) throw Error(ErrorKind::kCorrupt, where, "tile tree data ends early");
 }
 
 std::vector<std::uint8_t> Tile::serialise() {
@@ -80,7 +79,7 @@ std::vector<std::uint8_t> Tile::serialise() {
   tree_->updateInnerOccupancy();
   tree_->prune();
   std::ostringstream out;
-  tree_->write(out);
+  tree_->writeData(out);
   const std::string payload = out.str();
   const auto* p = reinterpret_cast<const std::uint8_t*>(payload.data());
   const std::uint64_t length = payload.size(), hash = fnv1a({p, payload.size()});

@@ -363,28 +363,47 @@ Eigen::MatrixXf RbfBank::evaluateFast(const SampleMatrix& samples) const {
   Eigen::MatrixXf out(n, static_cast<Eigen::Index>(functions.size()));
   const DenseMatrix<float> z = basis;
   const Eigen::VectorXf z_sq = z.rowwise().squaredNorm();
-  // Dense float weights per function over the whole basis (zeros where a function has none),
-  // so every function is one vectorised exp and one GEMV.
-  std::vector<Eigen::VectorXf> dense(functions.size());
+  // Functions with the same gamma share one kernel block: one vectorised exp per gamma and one
+  // GEMM with their dense float weights (zeros where a function does not use a basis row).
+  struct GammaGroup {
+    float gamma;
+    std::vector<Eigen::Index> columns;  // output columns
+    DenseMatrix<float> weights;         // basis rows × functions
+    Eigen::RowVectorXf bias;
+  };
+  std::vector<GammaGroup> groups;
   for (std::size_t k = 0; k < functions.size(); ++k) {
-    const RbfFunction& f = functions[k];
-    if (f.basis_index.empty()) {
-      dense[k] = f.weight.cast<float>();
-    } else {
-      dense[k] = Eigen::VectorXf::Zero(basis.rows());
-      for (std::size_t j = 0; j < f.basis_index.size(); ++j)
-        dense[k][f.basis_index[j]] = static_cast<float>(f.weight[static_cast<Eigen::Index>(j)]);
+    const auto gamma = static_cast<float>(functions[k].gamma);
+    auto it = std::find_if(groups.begin(), groups.end(), [&](const GammaGroup& g) { return g.gamma == gamma; });
+    if (it == groups.end()) it = groups.insert(groups.end(), GammaGroup{gamma, {}, {}, {}});
+    it->columns.push_back(static_cast<Eigen::Index>(k));
+  }
+  for (auto& g : groups) {
+    g.weights = DenseMatrix<float>::Zero(basis.rows(), static_cast<Eigen::Index>(g.columns.size()));
+    g.bias.resize(static_cast<Eigen::Index>(g.columns.size()));
+    for (std::size_t c = 0; c < g.columns.size(); ++c) {
+      const RbfFunction& f = functions[static_cast<std::size_t>(g.columns[c])];
+      const auto ci = static_cast<Eigen::Index>(c);
+      g.bias[ci] = static_cast<float>(f.bias);
+      if (f.basis_index.empty()) {
+        g.weights.col(ci) = f.weight.cast<float>();
+      } else {
+        for (std::size_t j = 0; j < f.basis_index.size(); ++j)
+          g.weights(f.basis_index[j], ci) = static_cast<float>(f.weight[static_cast<Eigen::Index>(j)]);
+      }
     }
   }
-  DenseMatrix<float> d2, kernel;
+  DenseMatrix<float> d2, kernel, values;
   for (Eigen::Index r0 = 0; r0 < n; r0 += kBlockRows) {
     const Eigen::Index rows = std::min(kBlockRows, n - r0);
     const DenseMatrix<float> x = samples.middleRows(r0, rows);
     squaredDistances<float>(x, z, z_sq, d2);
-    for (std::size_t k = 0; k < functions.size(); ++k) {
-      kernel = (d2.array() * static_cast<float>(-functions[k].gamma)).exp().matrix();
-      out.block(r0, static_cast<Eigen::Index>(k), rows, 1).noalias() = kernel * dense[k];
-      out.block(r0, static_cast<Eigen::Index>(k), rows, 1).array() += static_cast<float>(functions[k].bias);
+    for (const auto& g : groups) {
+      kernel = (d2.array() * -g.gamma).exp().matrix();
+      values.noalias() = kernel * g.weights;
+      values.rowwise() += g.bias;
+      for (std::size_t c = 0; c < g.columns.size(); ++c)
+        out.block(r0, g.columns[c], rows, 1) = values.col(static_cast<Eigen::Index>(c));
     }
   }
   return out;

@@ -124,7 +124,7 @@ RbfBank makeExactBank(const SampleMatrix& samples, const std::vector<TrainedSvm>
 struct ReducedSetOptions {
   /// Number of shared centres (0 = keep the exact bank). Cost per point and function is
   /// O(centres · dims) once plus O(centres) per function.
-  int centres = 256;
+  int centres = 512;
   /// Lloyd iterations after k-means++ seeding on the support vectors.
   int kmeans_iterations = 5;
   /// Ridge added to the centre Gram matrix, relative to its mean diagonal (1), for a stable

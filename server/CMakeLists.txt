@@ -45,4 +45,5 @@ target_link_libraries(semmapd PRIVATE semmap_daemon semmap_warnings)
 
 # calibration: calibrate
 target_sources(semmap PRIVATE
+  cmd_calibrate.cpp
 )

@@ -110,7 +110,7 @@ int runTrain(const std::vector<std::string>& raw_args) {
       .option("--calib-per-class", "N", "Platt calibration hold-out per class (paper: 2000)", std::string("2000"))
       .option("--min-samples", "N", "classes with fewer samples in an expert's data are not its targets", std::string("100"))
       .option("--grid", "quick|paper", "(C, gamma) search grid, five-fold cross-validation", std::string("quick"))
-      .option("--centres", "N", "reduced-set centres per expert for the fast kernel (0 = exact only)", std::string("256"))
+      .option("--centres", "N", "reduced-set centres per expert for the fast kernel (0 = exact basis in float)", std::string("512"))
       .flag("--no-full-expert", "never train the full expert (geometry x appearance only)")
       .option("--threads", "N", "classifiers trained concurrently", std::string("2"))
       .option("--seed", "S", "seed of every random choice (sampling, folds, reservoirs)", std::string("1"));

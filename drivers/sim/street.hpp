@@ -9,7 +9,8 @@
 // noisy GPS/INS pose. docs/sim.md lists every URI parameter and what is simplified.
 //
 // Determinism: the same URI gives bit-identical frames (own PRNG, no std distributions).
-// Frames are generated lazily: opening a 1000-frame drive builds only the scene and the poses.
+// Frames are generated lazily: opening a 1000-frame drive builds only the scene and the poses
+// (and casts one scan to report SourceInfo::points_per_scan unless `lidar=0`).
 #include <Eigen/Geometry>
 #include <cstddef>
 #include <cstdint>

@@ -364,7 +364,9 @@ SimTargetParams SimTargetParams::fromUri(const std::string& uri) {
     throw Error(ErrorKind::kInvalidArgument, "distance_max_m", "must be >= distance_min_m");
   if (auto v = q.number("max_yaw_deg", 0.0, 89.0)) p.max_yaw_deg = *v;
   if (auto v = q.number("max_pitch_deg", 0.0, 45.0)) p.max_pitch_deg = *v;
+  if (auto v = q.number("min_roll_deg", 0.0, 44.0)) p.min_roll_deg = *v;
   if (auto v = q.number("max_roll_deg", 0.0, 44.0)) p.max_roll_deg = *v;
+  if (p.max_roll_deg < p.min_roll_deg) throw Error(ErrorKind::kInvalidArgument, "max_roll_deg", "must be >= min_roll_deg");
   if (auto v = q.number("yaw_deg", -89.9, 89.9)) p.yaw_deg = *v;
   if (auto v = q.integer("revolutions", 1, 100)) p.revolutions = static_cast<int>(*v);
   if (auto v = q.integer("beams", 8, 256)) p.beams = static_cast<int>(*v);
@@ -383,7 +385,7 @@ SimTargetParams SimTargetParams::fromUri(const std::string& uri) {
   if (auto v = q.number("calib_offset_m", 0.0, 0.5)) p.calib_offset_m = *v;
   if (auto v = q.choice("calib", {"true", "nominal"})) p.frame_extrinsic_is_true = *v == "true";
   q.rejectUnknown(
-      "seed, poses, target, visible, distance_min_m, distance_max_m, max_yaw_deg, max_pitch_deg, max_roll_deg, "
+      "seed, poses, target, visible, distance_min_m, distance_max_m, max_yaw_deg, max_pitch_deg, min_roll_deg, max_roll_deg, "
       "yaw_deg, revolutions, beams, azimuth_step_deg, beam_divergence_mrad, noise_m, dropout, mixed, lidar_height_m, "
       "width, height, fx, image_noise, blur_px, calib_offset_deg, calib_offset_m, calib");
   return p;
@@ -420,7 +422,7 @@ SimTargetSource::SimTargetSource(const SimTargetParams& params, std::string uri)
       const double elevation = pr.uniform(-14.0, 0.0) * kDegToRad;
       const double yaw = params.yaw_deg ? *params.yaw_deg * kDegToRad : pr.uniform(-1.0, 1.0) * params.max_yaw_deg * kDegToRad;
       const double pitch = pr.uniform(-1.0, 1.0) * params.max_pitch_deg * kDegToRad;
-      const double roll = pr.uniform(-1.0, 1.0) * params.max_roll_deg * kDegToRad;
+      const double roll = (pr.bernoulli(0.5) ? 1.0 : -1.0) * pr.uniform(params.min_roll_deg, params.max_roll_deg) * kDegToRad;
       const Eigen::Isometry3d T = targetPose(distance, bearing, elevation, yaw, pitch, roll);
       if (poseVisible(spec_, T, camera_, T_camera_lidar_true_, params.lidar_height_m)) {
         T_lidar_target_.push_back(T);

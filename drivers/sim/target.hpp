@@ -3,8 +3,9 @@
 //
 // The two-plane target of Sec. 5.1 (pipeline/calib/target.hpp; built in, or `target=FILE`) stands
 // on a post in a plain scene — a grey ground plane and a blue backdrop wall behind the target —
-// at one pose per frame, drawn from the seed: 3–7 m ahead, facing the sensors within ±35° of yaw,
-// ±10° of pitch and ±25° of roll, fully inside the camera's view and the lidar's vertical field.
+// at one pose per frame, drawn from the seed: 3–7 m ahead, facing the sensors within ±35° of yaw
+// and ±10° of pitch, rolled by 10–30° either way, fully inside the camera's view and the lidar's
+// vertical field.
 // Each frame carries:
 //   * an accumulated stationary scan: `revolutions` turns of an HDL-64E-like lidar (64 beams
 //     over +2.0°..−24.9°, 0.1728° azimuth steps, each turn firing at a fresh azimuth phase), with
@@ -40,7 +41,10 @@ struct SimTargetParams {
   double distance_max_m = 7.0;
   double max_yaw_deg = 35.0;     // turned away from facing the sensors, about its vertical axis
   double max_pitch_deg = 10.0;
-  double max_roll_deg = 25.0;    // about its normal; rolled targets give every edge to the lidar
+  /// Roll about its normal: |roll| uniform in [min, max], either sign. A rolled target's top and
+  /// bottom edges cross many scan lines, which is how a lidar locates them (see docs/calibration.md).
+  double min_roll_deg = 10.0;
+  double max_roll_deg = 30.0;
   std::optional<double> yaw_deg; // fixed yaw for every pose (e.g. 85 for an edge-on, degenerate view)
   // ---- lidar ----
   int revolutions = 5;           // accumulated stationary turns per frame

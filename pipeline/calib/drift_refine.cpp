@@ -48,6 +48,14 @@ std::vector<ScanBlock> DriftRefineOptions::defaultScans() {
   ScanBlock rotation_wide;
   rotation_wide.range = {3.0, 3.0, 3.0, 0, 0, 0};
   rotation_wide.step = {0.1, 0.1, 1.0, 0, 0, 0};
+  // Tilt and vertical offset (pan and lateral offset) shift the image alike for far points and
+  // differently for near ones: scanned jointly, or a translation error hides behind a rotation.
+  ScanBlock tilt_vertical;
+  tilt_vertical.range = {1.5, 0, 0, 0, 0.12, 0};
+  tilt_vertical.step = {0.1, 0, 0, 0, 0.01, 0};
+  ScanBlock pan_lateral;
+  pan_lateral.range = {0, 1.5, 0, 0.12, 0, 0};
+  pan_lateral.step = {0, 0.1, 0, 0.01, 0, 0};
   ScanBlock translation_wide;
   translation_wide.range = {0, 0, 0, 0.12, 0.12, 0.12};
   translation_wide.step = {0, 0, 0, 0.02, 0.02, 0.02};
@@ -57,7 +65,7 @@ std::vector<ScanBlock> DriftRefineOptions::defaultScans() {
   ScanBlock translation_narrow;
   translation_narrow.range = {0, 0, 0, 0.03, 0.03, 0.03};
   translation_narrow.step = {0, 0, 0, 0.01, 0.01, 0.01};
-  return {rotation_wide, translation_wide, rotation_narrow, translation_narrow};
+  return {rotation_wide, tilt_vertical, pan_lateral, translation_wide, rotation_narrow, translation_narrow};
 }
 
 bool DriftRefineOptions::isValid(std::string* why) const {

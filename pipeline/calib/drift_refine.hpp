@@ -45,8 +45,9 @@ struct DriftRefineOptions {
   /// Score used throughout (full resolution, γ = 0.9, local density removed).
   EdgeAlignmentOptions scoring = sharpScoring();
   /// Part 1, in order (the default covers starts up to ~3° and ~12 cm off): tilt / pan ±3° by
-  /// 0.1° with roll ±3° by 1°; translation ±12 cm by 2 cm; tilt / pan ±0.6° by 0.05° with roll
-  /// ±1° by 0.25°; translation ±3 cm by 1 cm.
+  /// 0.1° with roll ±3° by 1°; tilt with vertical offset, and pan with lateral offset, ±1.5° by
+  /// 0.1° × ±12 cm by 1 cm; translation ±12 cm by 2 cm; tilt / pan ±0.6° by 0.05° with roll ±1°
+  /// by 0.25°; translation ±3 cm by 1 cm.
   std::vector<ScanBlock> scans = defaultScans();
   /// Part 2, coarse to fine: 0.25° / 2 cm, 0.1° / 1 cm, 0.05° / 5 mm.
   std::vector<DriftStage> stages = {{0.25, 0.02, 12}, {0.1, 0.01, 12}, {0.05, 0.005, 12}};

@@ -31,30 +31,9 @@ struct EdgePoint {
   float weight;
 };
 
-/// Range of laser `laser`'s return nearest in azimuth to `az` (within `window`), or −1.
-double rangeNear(const PointMatrix& points, const std::vector<std::pair<double, std::uint32_t>>& laser, double az,
-                 double window) {
-  auto it = std::lower_bound(laser.begin(), laser.end(), std::make_pair(az, std::uint32_t(0)));
-  double best_d = window, range = -1.0;
-  for (auto jt : {it, it == laser.begin() ? it : std::prev(it)}) {
-    if (jt == laser.end()) continue;
-    const double d = std::abs(jt->first - az);
-    if (d <= best_d) best_d = d, range = pointAt(points, jt->second).norm();
-  }
-  return range;
-}
-
-/// Near sides of depth jumps: along each scan line (left and right object boundaries) and,
-/// optionally, to the lasers above and below (tops and bottoms).
+/// Near sides of clean depth steps along each scan line.
 std::vector<EdgePoint> depthEdges(const PointMatrix& points, const EdgeAlignmentOptions& o) {
   const ScanRings rings = buildScanRings(points, o.rings);
-  std::vector<std::vector<std::pair<double, std::uint32_t>>> by_laser(rings.numLasers());
-  std::vector<double> laser_step(rings.numLasers(), 0.0);
-  for (const ScanRing& ring : rings.rings) {
-    for (auto row : ring.indices) by_laser[ring.laser].emplace_back(azimuthOf(points, row), row);
-    laser_step[ring.laser] = std::max(laser_step[ring.laser], ring.azimuth_step_rad);
-  }
-  for (auto& l : by_laser) std::sort(l.begin(), l.end());
   std::vector<EdgePoint> out;
   for (const ScanRing& ring : rings.rings) {
     const auto& idx = ring.indices;
@@ -84,18 +63,7 @@ std::vector<EdgePoint> depthEdges(const PointMatrix& points, const EdgeAlignment
               std::abs(r_beyond - rj) > o.clean_step_fraction * rj)
             continue;
         }
-        jump = std::max(jump, o.both_sides ? std::abs(d) : d);
-      }
-      if (o.vertical_jump_fraction > 0.0) {
-        // Between lasers a continuous surface seen at a grazing angle (the road) also jumps in
-        // range, by a fraction of the range that grows with it: only larger jumps count.
-        const double az = azimuthOf(points, idx[k]);
-        for (int dl : {-1, 1}) {
-          const int other = ring.laser + dl;
-          if (other < 0 || other >= rings.numLasers()) continue;
-          const double rn = rangeNear(points, by_laser[other], az, 1.5 * laser_step[other]);
-          if (rn > 0 && rn - r >= o.vertical_jump_fraction * r) jump = std::max(jump, rn - r);
-        }
+        jump = std::max(jump, d);
       }
       if (jump >= o.min_depth_jump_m) out.push_back({idx[k], static_cast<float>(std::sqrt(jump))});
     }

@@ -41,13 +41,6 @@ struct EdgeAlignmentOptions {
   /// Only clean step edges count: the returns on either side of a jump must continue their
   /// surfaces within this fraction of their range (0 = any jump counts).
   double clean_step_fraction = 0.05;
-  /// Also the far side of each jump (the return next to a nearer one): the image edge lies
-  /// between the two, so using both sides cancels the half-step offset of either side alone.
-  bool both_sides = false;
-  /// Jumps to the laser above or below also count when larger than this fraction of the range
-  /// (0 = only along scan lines). The fraction keeps the road, whose rings spread with range,
-  /// from looking like an edge.
-  double vertical_jump_fraction = 0.0;
   /// Points nearer or farther than this are not used [m].
   double min_range_m = 2.0;
   double max_range_m = 50.0;

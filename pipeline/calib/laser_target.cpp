@@ -65,20 +65,27 @@ struct Segment {
 };
 
 /// Negative log-likelihood of residuals under γ·N(0,σ²) + (1−γ)·U(ν), γ estimated by EM.
-double mlesacCost(const std::vector<double>& residuals, double sigma, double nu, int em_iterations) {
+/// `gauss` is scratch space for the residuals' Gaussian kernels, computed once.
+double mlesacCost(const std::vector<double>& residuals, double sigma, double nu, int em_iterations,
+                  std::vector<double>& gauss) {
   const double norm = 1.0 / (std::sqrt(2.0 * M_PI) * sigma);
   const double p_out = 1.0 / nu;
+  gauss.resize(residuals.size());
+  for (std::size_t i = 0; i < residuals.size(); ++i) {
+    const double z2 = residuals[i] * residuals[i] / (sigma * sigma);
+    gauss[i] = z2 > 64.0 ? 0.0 : norm * std::exp(-0.5 * z2);  // beyond 8σ: no inlier mass
+  }
   double gamma = 0.5;
   for (int it = 0; it < em_iterations; ++it) {
     double sum = 0.0;
-    for (double e : residuals) {
-      const double p_in = gamma * norm * std::exp(-0.5 * e * e / (sigma * sigma));
+    for (double g : gauss) {
+      const double p_in = gamma * g;
       sum += p_in / (p_in + (1.0 - gamma) * p_out);
     }
     gamma = std::clamp(sum / residuals.size(), 1e-6, 1.0 - 1e-6);
   }
   double cost = 0.0;
-  for (double e : residuals) cost -= std::log(gamma * norm * std::exp(-0.5 * e * e / (sigma * sigma)) + (1.0 - gamma) * p_out);
+  for (double g : gauss) cost -= std::log(gamma * g + (1.0 - gamma) * p_out);
   return cost;
 }
 
@@ -97,7 +104,9 @@ std::optional<LaserPlane> mlesacPlane(const PointMatrix& points, const std::vect
   const double nu = std::max((hi - lo).norm(), 10.0 * o.plane_sigma_m);
   std::optional<LaserPlane> best;
   double best_cost = INFINITY;
-  std::vector<double> res(scored.size());
+  std::vector<double> res(scored.size()), gauss;
+  std::vector<Eigen::Vector3d> scored_points;
+  for (auto r : scored) scored_points.push_back(pointAt(points, r));
   for (int it = 0; it < o.mlesac_iterations; ++it) {
     const Eigen::Vector3d a = pointAt(points, pool[rng.below(pool.size())]);
     const Eigen::Vector3d b = pointAt(points, pool[rng.below(pool.size())]);
@@ -105,8 +114,8 @@ std::optional<LaserPlane> mlesacPlane(const PointMatrix& points, const std::vect
     Eigen::Vector3d n = (b - a).cross(c - a);
     if (n.norm() < 1e-6) continue;
     n.normalize();
-    for (std::size_t k = 0; k < scored.size(); ++k) res[k] = n.dot(pointAt(points, scored[k]) - a);
-    const double cost = mlesacCost(res, o.plane_sigma_m, nu, o.mlesac_em_iterations);
+    for (std::size_t k = 0; k < scored.size(); ++k) res[k] = n.dot(scored_points[k] - a);
+    const double cost = mlesacCost(res, o.plane_sigma_m, nu, o.mlesac_em_iterations, gauss);
     if (cost < best_cost) {
       best_cost = cost;
       LaserPlane p;

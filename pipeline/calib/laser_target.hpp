@@ -21,8 +21,9 @@
 // planes. Accumulating scans with slightly different firing azimuths narrows the brackets.
 //
 // Preconditions: the target stands roughly upright (|roll| < 45° about the lidar's up axis z),
-// faces the lidar, and lies within [min_range_m, max_range_m]. A target rolled by 15–30° gives
-// the best accuracy: then its top and bottom edges cross scan lines too.
+// faces the lidar, and lies within [min_range_m, max_range_m]. Roll it by 10–30°: a spinning
+// lidar's lasers sit at fixed elevations, so an upright target's top and bottom edges fall between
+// two lasers and are located only to half the beam spacing; rolled, they cross many scan lines.
 #include <Eigen/Core>
 #include <cstdint>
 #include <string>
@@ -81,7 +82,7 @@ struct LaserTargetOptions {
   /// outline are dropped: they outline something attached to the board [m].
   double edge_gate_m = 0.03;
   /// Brackets crossing their edge at less than this angle are dropped [deg].
-  double min_crossing_angle_deg = 30.0;
+  double min_crossing_angle_deg = 20.0;
   /// A plane's returns beyond its placed outline by more than this are not the board's [m].
   double membership_margin_m = 0.02;
   /// The known-size rectangle fit alternates side assignment and LM this many times.

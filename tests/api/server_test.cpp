@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 #include <thread>
 
 #include "api/base64.hpp"
@@ -292,6 +293,42 @@ TEST_F(ServerTest, HttplibDefaultsProfileStillRefusesWhatPreRoutingCanSee) {
   test::RawConnection spoof(s.port);
   spoof.send("GET /v1/health HTTP/1.1\r\nHost: x\r\nREMOTE_ADDR: 10.0.0.1\r\n\r\n");
   EXPECT_EQ(test::statusOf(spoof.receive(3s, "\r\n\r\n")), 400);
+}
+
+TEST_F(ServerTest, EveryEndpointIsInTheOpenApiDocument) {
+  std::ifstream in(test::sourceDir() + "/api/openapi.yaml");
+  ASSERT_TRUE(in) << "api/openapi.yaml missing";
+  std::stringstream yaml;
+  yaml << in.rdbuf();
+  ApiOptions o = options();
+  o.web_dir = test::tempDir("web-openapi");
+  std::ofstream(o.web_dir + "/index.html") << "<!doctype html>";
+  Served s(map_, o, &sink_);
+  auto c = s.client();
+  // Each documented path, and a request that the server must route (not 404).
+  const std::pair<const char*, const char*> endpoints[] = {
+      {"/v1/health", "/v1/health"},
+      {"/v1/map", "/v1/map"},
+      {"/v1/classes", "/v1/classes"},
+      {"/v1/nearest", "/v1/nearest?class=tarmac&x=0&y=0"},
+      {"/v1/voxels", "/v1/voxels?bbox=0,0,1,1"},
+      {"/v1/describe", "/v1/describe?x=0&y=0"},
+      {"/v1/costmap", "/v1/costmap?bbox=0,0,4,4&costs=tarmac:1"},
+      {"/v1/export", "/v1/export?format=geojson"},
+      {"/v1/frames/{id}", nullptr},
+      {"/metrics", "/metrics"},
+      {"/", "/"}};
+  for (const auto& [path, probe] : endpoints) {
+    EXPECT_NE(yaml.str().find(std::string("\n  ") + path + ":\n"), std::string::npos) << path << " not documented";
+    if (!probe) continue;
+    auto r = c.Get(probe);
+    ASSERT_TRUE(r) << probe;
+    EXPECT_EQ(r->status, 200) << probe << " " << r->body;
+  }
+  EXPECT_NE(yaml.str().find("\n  /v1/frames:\n"), std::string::npos);
+  auto unknown_frame = c.Get("/v1/frames/h1");  // routed; the sink does not know the id
+  EXPECT_EQ(unknown_frame->status, 404);
+  EXPECT_NE(unknown_frame->body.find("no frame"), std::string::npos) << unknown_frame->body;
 }
 
 TEST(ApiOptions, ValidatesItself) {

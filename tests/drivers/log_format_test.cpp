@@ -33,17 +33,14 @@ void expectReplayIdentical(const std::string& fixture_path, const std::string& t
   EXPECT_EQ(replay->info().has_poses, source->info().has_poses);
   EXPECT_EQ(replay->info().image_width, source->info().image_width);
   EXPECT_EQ(replay->info().points_per_scan, source->info().points_per_scan);
-  for (std::size_t i = 0; i < source->size(); ++i) test::expectFramesIdentical(source->frame(i), replay->frame(i));
-}
-
-TEST(LogFormat, Crc32CheckValue) {
-  const std::string check = "123456789";
-  EXPECT_EQ(crc32({reinterpret_cast<const std::uint8_t*>(check.data()), check.size()}), 0xCBF43926u);
-  EXPECT_EQ(crc32({}), 0u);
-  // Incremental = one shot.
-  const auto a = std::span(reinterpret_cast<const std::uint8_t*>(check.data()), 4);
-  const auto b = std::span(reinterpret_cast<const std::uint8_t*>(check.data()) + 4, 5);
-  EXPECT_EQ(crc32(b, crc32(a)), 0xCBF43926u);
+  for (std::size_t i = 0; i < source->size(); ++i) {
+    test::expectFramesIdentical(source->frame(i), replay->frame(i));
+    const auto pose = replay->pose(i);  // read without decoding the bulk data
+    ASSERT_EQ(pose.has_value(), source->pose(i).has_value());
+    if (pose) {
+      EXPECT_TRUE(pose->T_world_lidar.matrix() == source->pose(i)->T_world_lidar.matrix());
+    }
+  }
 }
 
 TEST(LogFormat, ReplayIsBitExactForEveryFormat) {

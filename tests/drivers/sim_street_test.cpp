@@ -3,11 +3,14 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <opencv2/imgcodecs.hpp>
 #include <set>
 #include <thread>
 
 #include "drivers/sim/gps_ins.hpp"
 #include "pipeline/error.hpp"
+#include "tests/common/test_data.hpp"
 
 namespace semmap {
 namespace {
@@ -85,11 +88,16 @@ TEST(SimStreet, DescribesItselfAndFillsEveryField) {
   EXPECT_EQ(errorOf([&] { src.trueTWorldLidar(20); }).kind(), ErrorKind::kNotFound);
 }
 
-TEST(SimStreet, OpensThroughTheFactory) {
+TEST(SimStreet, OpensThroughTheFactoryAndOpenSource) {
   const auto src = openSimStreet(kFast + "&frames=2");
   ASSERT_TRUE(src);
   EXPECT_EQ(src->size(), 2u);
   EXPECT_EQ(src->frame(1).image_bgr.cols, 310);
+  const auto dispatched = openSource(kFast + "&frames=3&lidar=0");
+  ASSERT_TRUE(dispatched);
+  EXPECT_EQ(dispatched->info().format, "sim");
+  EXPECT_EQ(dispatched->size(), 3u);
+  EXPECT_EQ(errorOf([] { openSource("sim:street?frames=two"); }).where(), "frames");
 }
 
 TEST(SimStreet, FramesAreBitIdenticalForASeedAndDifferAcrossSeeds) {
@@ -149,6 +157,40 @@ TEST(SimStreet, PointLabelsAgreeWithPixelLabelsThroughTheExtrinsic) {
     EXPECT_GT(visible, 15000u);
     EXPECT_GT(agreement, 0.95) << "frame " << i << ": " << visible << " visible points";
   }
+}
+
+/// Writes a frame, its labels in the taxonomy's colours and the labelled scan projected onto it
+/// as PNGs — to look at (set SEMMAP_SIM_PNG_DIR to keep them) — and checks the image survives
+/// the PNG round trip unchanged.
+TEST(SimStreet, WritesViewablePngs) {
+  const char* keep = std::getenv("SEMMAP_SIM_PNG_DIR");
+  const std::string dir = keep && *keep ? std::string(keep) : test::tempDir("sim-png");
+  const Frame f = open("sim:street?frames=20&seed=3").frame(10);
+  const ClassSet& set = ClassSet::defaultSet();
+  cv::Mat labels(f.pixel_labels.size(), CV_8UC3, cv::Scalar(0, 0, 0));
+  for (int v = 0; v < labels.rows; ++v) {
+    for (int u = 0; u < labels.cols; ++u) {
+      const ClassId id(f.pixel_labels.at<std::uint8_t>(v, u));
+      if (!set.contains(id)) continue;
+      const Rgb c = set.info(id).color;
+      labels.at<cv::Vec3b>(v, u) = cv::Vec3b(c.b, c.g, c.r);
+    }
+  }
+  cv::Mat overlay = f.image_bgr.clone();
+  for (Eigen::Index i = 0; i < f.points_lidar.rows(); ++i) {
+    const Eigen::Vector3d p = f.T_camera_lidar * f.points_lidar.row(i).head<3>().transpose().cast<double>();
+    Eigen::Vector2d uv;
+    if (!f.camera.inFrustum(p) || !f.camera.project(p, &uv)) continue;
+    const Rgb c = set.info(f.point_labels[static_cast<std::size_t>(i)]).color;
+    overlay.at<cv::Vec3b>(static_cast<int>(std::lround(uv.y())), static_cast<int>(std::lround(uv.x()))) =
+        cv::Vec3b(c.b, c.g, c.r);
+  }
+  ASSERT_TRUE(cv::imwrite(dir + "/sim_street_frame.png", f.image_bgr));
+  ASSERT_TRUE(cv::imwrite(dir + "/sim_street_labels.png", labels));
+  ASSERT_TRUE(cv::imwrite(dir + "/sim_street_scan.png", overlay));
+  const cv::Mat back = cv::imread(dir + "/sim_street_frame.png", cv::IMREAD_COLOR);
+  ASSERT_EQ(back.size(), f.image_bgr.size());
+  EXPECT_EQ(cv::norm(back, f.image_bgr, cv::NORM_INF), 0.0);
 }
 
 TEST(SimStreet, NominalExtrinsicIsOffTheTruthByTheDocumentedAmount) {

@@ -220,7 +220,9 @@ TEST(TrainModel, TrainsExpertsFromEachKindOfData) {
   }
   EXPECT_TRUE(refined) << "supplementary wall materials should refine `wall`";
   for (const auto& c : find(ExpertKind::kAppearance, Branch::kGround)->classifiers)
-    if (c.target == id("tarmac")) EXPECT_LE(c.train_positives + c.calib_positives, 150u) << "supplementary tarmac was used";
+    if (c.target == id("tarmac")) {
+      EXPECT_LE(c.train_positives + c.calib_positives, 150u) << "supplementary tarmac was used";
+    }
 
   // Held-out rows of every kind are classified.
   int correct = 0, n = 0;

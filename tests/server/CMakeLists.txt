@@ -19,7 +19,8 @@ target_sources(semmap_server_tests PRIVATE
 
 # server: semmapd end-to-end (live source, queries, SIGTERM, reopen)
 target_sources(semmap_server_tests PRIVATE
+  daemon_test.cpp
   semmapd_e2e_test.cpp
 )
-target_link_libraries(semmap_server_tests PRIVATE semmap::api opencv_imgcodecs)
+target_link_libraries(semmap_server_tests PRIVATE semmap_daemon semmap::api opencv_imgcodecs)
 add_dependencies(semmap_server_tests semmapd)
