@@ -1,5 +1,5 @@
 cmake_minimum_required(VERSION 3.25)
-project(semmap VERSION 0.1.0 LANGUAGES CXX)
+project(semmap VERSION 0.1.0 LANGUAGES C CXX)
 
 # semmap: semantic mapping server for mobile robots in cities.
 # One library target per folder (see docs/DESIGN.md): semmap::pipeline, semmap::drivers,

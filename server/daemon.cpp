@@ -124,7 +124,13 @@ void readMapCreate(Section s, MapCreateConfig& c) {
   }
   s.readNumber("resolution_m", c.resolution_m, 0.005, 10.0);
   s.readNumber("tile_size_m", c.tile_size_m, 1.0, 4096.0);
+  s.rejectUnknown();
+}
+
+void readMapRuntime(Section s, MapRuntimeConfig& c) {
   s.readNumber("memory_budget_mb", c.memory_budget_mb, 16, 1 << 20);
+  s.readNumber("flush_every_frames", c.flush_every_frames, 1, 1e9);
+  s.readNumber("warm_up_s", c.warm_up_s, 0.0, 3600.0);
   s.rejectUnknown();
 }
 
@@ -215,10 +221,20 @@ class BoundedQueue {
  public:
   explicit BoundedQueue(std::size_t capacity) : capacity_(capacity) {}
 
-  /// False when full or closed.
-  bool tryPush(T item) {
+  /// False when closed or when `limit` (at most the capacity) items are waiting already.
+  bool tryPush(T item, std::size_t limit) {
     std::lock_guard lock(mutex_);
-    if (closed_ || items_.size() >= capacity_) return false;
+    if (closed_ || items_.size() >= std::min(limit, capacity_)) return false;
+    items_.push_back(std::move(item));
+    not_empty_.notify_one();
+    return true;
+  }
+  bool tryPush(T item) { return tryPush(std::move(item), capacity_); }
+  /// Waits until fewer than `limit` (at most the capacity) items wait; false when closed.
+  bool push(T item, std::size_t limit) {
+    std::unique_lock lock(mutex_);
+    not_full_.wait(lock, [&] { return closed_ || items_.size() < std::min(limit, capacity_); });
+    if (closed_) return false;
     items_.push_back(std::move(item));
     not_empty_.notify_one();
     return true;
@@ -367,8 +383,12 @@ class Ingest final : public api::FrameSink {
     status.origin = origin;
     status.stamp_ns = frame.stamp_ns;
     remember(status);
+    // Frames pushed by robots may use the whole queue; the live source only the part beyond
+    // a reserve, so that a source faster than the pipeline (or replayed flat out) never locks
+    // uploads out. Live frames are the ones to drop: the next scan is 100 ms away.
+    const std::size_t limit = origin == "http" ? queue_.capacity() : sourceLimit();
     Job job{id, origin, std::move(frame)};
-    const bool queued = wait_for_space ? queue_.push(std::move(job)) : queue_.tryPush(std::move(job));
+    const bool queued = wait_for_space ? queue_.push(std::move(job), limit) : queue_.tryPush(std::move(job), limit);
     metrics_.setQueueDepth(queue_.size());
     if (!queued) {
       forget(id);
@@ -401,6 +421,12 @@ class Ingest final : public api::FrameSink {
   }
 
   std::uint64_t committed() const { return committed_.load(); }
+
+  /// Queue slots the live source may fill: all but a quarter (at least one) kept for uploads.
+  std::size_t sourceLimit() const {
+    const std::size_t capacity = queue_.capacity();
+    return capacity <= 1 ? capacity : capacity - std::max<std::size_t>(1, capacity / 4);
+  }
 
  private:
   void remember(const api::FrameStatus& status) {
@@ -555,6 +581,7 @@ void applyConfigFile(const std::string& path, DaemonConfig& config) {
   if (source) config.source = *source;
   if (listen) applyListen(*listen, config);
   if (const json* v = s.get("map_create")) readMapCreate(Section(*v, s.path("map_create")), config.map_create);
+  if (const json* v = s.get("map_options")) readMapRuntime(Section(*v, s.path("map_options")), config.map);
   if (const json* v = s.get("ingest")) readIngest(Section(*v, s.path("ingest")), config.ingest);
   if (const json* v = s.get("http")) readHttp(Section(*v, s.path("http")), config.http);
   if (const json* v = s.get("auth")) readAuth(Section(*v, s.path("auth")), config.http.access);
@@ -648,7 +675,8 @@ struct Daemon::Impl {
     MapOptions options;
     options.resolution_m = config.map_create.resolution_m;
     options.tile_size_m = config.map_create.tile_size_m;
-    options.memory_budget_bytes = config.map_create.memory_budget_mb << 20;
+    options.memory_budget_bytes = config.map.memory_budget_mb << 20;
+    options.flush_every_frames = config.map.flush_every_frames;
     options.model_id = model_id;
     const bool exists = std::filesystem::exists(config.map_path);
     if (!exists) {
@@ -667,6 +695,33 @@ struct Daemon::Impl {
         " frames, " + std::to_string(info.voxels) + " voxels");
     if (source && source->info().geo_origin && !sameOrigin(*source->info().geo_origin, info.origin))
       reframe.emplace(*source->info().geo_origin, info.origin);
+    warmUp(info);
+  }
+
+  /// Loads tiles (and their query indexes) before serving, centre of the map first, within
+  /// the time budget, so that the first queries are as fast as the later ones.
+  void warmUp(const MapInfo& info) {
+    if (config.map.warm_up_s <= 0 || info.bounds_enu.isEmpty() || info.tile_size_m <= 0) return;
+    const auto t0 = Clock::now();
+    const Eigen::Vector3d lo = info.bounds_enu.min(), hi = info.bounds_enu.max();
+    const double step = info.tile_size_m;
+    std::vector<Eigen::AlignedBox3d> boxes;
+    for (double x = lo.x(); x <= hi.x(); x += step)
+      for (double y = lo.y(); y <= hi.y(); y += step)
+        boxes.emplace_back(Eigen::Vector3d(x, y, lo.z()),
+                           Eigen::Vector3d(std::min(x + step, hi.x()), std::min(y + step, hi.y()), hi.z()));
+    const Eigen::Vector3d centre = info.bounds_enu.center();
+    std::sort(boxes.begin(), boxes.end(), [&](const auto& a, const auto& b) {
+      return (a.center() - centre).squaredNorm() < (b.center() - centre).squaredNorm();
+    });
+    std::size_t warmed = 0, voxels = 0;
+    for (const auto& box : boxes) {
+      if (secondsSince(t0) > config.map.warm_up_s) break;
+      map->forEachVoxel(box, [&](const MapVoxel&) { ++voxels; });
+      ++warmed;
+    }
+    log("warmed " + std::to_string(warmed) + " of " + std::to_string(boxes.size()) + " tile areas (" +
+        std::to_string(voxels) + " voxels) in " + std::to_string(secondsSince(t0)) + " s");
   }
 
   bool waitForStop(Clock::time_point until) {

@@ -33,7 +33,9 @@
 namespace semmap::daemon {
 
 struct IngestConfig {
-  std::size_t queue_capacity = 8;   // frames waiting for a worker; beyond: refused / dropped
+  /// Frames waiting for a worker; beyond: refused / dropped. The live source may fill all but
+  /// a quarter of it (at least one slot), which is kept for frames pushed over HTTP.
+  std::size_t queue_capacity = 8;
   int workers = 1;                  // labelling threads (each labels one frame at a time)
   int labeller_threads = 2;         // threads inside one Labeller::label call
   /// Nice value of the labelling threads (0..19). Labelling is the bulk of the CPU; running it
@@ -52,12 +54,24 @@ struct IngestConfig {
   IntegrateOptions integrate;
 };
 
+/// Fixed when a map is created (an existing map keeps its own).
 struct MapCreateConfig {
   /// Geodetic origin of a new map. Unset: the source's ENU origin (its first GPS fix).
   std::optional<GeoPoint> origin;
   double resolution_m = 0.1;
   double tile_size_m = 64.0;
-  std::size_t memory_budget_mb = 512;
+};
+
+/// How this process uses the map.
+struct MapRuntimeConfig {
+  std::size_t memory_budget_mb = 512;  // LRU budget of loaded tiles
+  /// Tiles are written back every this many fused frames (frames themselves are committed one
+  /// by one). The write-back holds the map's exclusive lock, so a larger value means fewer
+  /// query stalls during ingest and a longer replay when a tile is next loaded.
+  std::size_t flush_every_frames = 50;
+  /// Before serving, load tiles (nearest the map's centre first) for up to this long, so the
+  /// first queries do not pay for loading them. 0 = load lazily.
+  double warm_up_s = 30.0;
 };
 
 struct DaemonConfig {
@@ -65,6 +79,7 @@ struct DaemonConfig {
   std::optional<std::string> model_path; // --model; without it the server is read-only
   std::optional<std::string> source;     // --source: dataset path, log or sim: URI
   MapCreateConfig map_create;
+  MapRuntimeConfig map;
   IngestConfig ingest;
   api::ApiOptions http;                  // host / port from --listen
 

@@ -342,6 +342,7 @@ bool ImageTargetOptions::isValid(std::string* why) const {
   if (!(corner_exclusion_fraction >= 0.0 && corner_exclusion_fraction < 0.4)) return fail("corner_exclusion_fraction must be in [0, 0.4)");
   if (!(max_corner_shift_px > 0.0)) return fail("max_corner_shift_px must be > 0");
   if (!(corner_sigma_px > 0.0)) return fail("corner_sigma_px must be > 0");
+  if (!(max_incidence_deg > 0.0 && max_incidence_deg < 90.0)) return fail("max_incidence_deg must be in (0, 90)");
   return refine.geometry.isValid(why);
 }
 
@@ -434,6 +435,11 @@ ImageTargetResult detectImageTarget(const cv::Mat& image_bgr, const CameraModel&
     Eigen::Isometry3d T_camera_rect;
     if (!rectanglePoseFromHomography(normalised[rect], rectangleSize(spec, rect), &T_camera_rect))
       return fail("degenerate homography (target seen edge-on?)");
+    const double incidence = std::acos(std::clamp(T_camera_rect.linear().col(2).dot(-T_camera_rect.translation().normalized()),
+                                                  -1.0, 1.0)) * 180.0 / M_PI;
+    if (incidence > o.max_incidence_deg)
+      return fail("the target is seen edge-on (" + std::to_string(incidence) + "° from facing the camera, at most " +
+                  std::to_string(o.max_incidence_deg) + "°)");
     const Eigen::Vector2d h = 0.5 * rectangleSize(spec, rect);
     const Eigen::Vector3d local[4] = {{-h.x(), h.y(), 0}, {h.x(), h.y(), 0}, {h.x(), -h.y(), 0}, {-h.x(), -h.y(), 0}};
     for (int k = 0; k < 4; ++k) result.initial_corners[cornerIndex(rect, k)] = T_camera_rect * local[k];

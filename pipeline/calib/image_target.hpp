@@ -45,6 +45,8 @@ struct ImageTargetOptions {
   double corner_exclusion_fraction = 0.08;
   /// A line corner may move at most this far from the polygon's vertex [px].
   double max_corner_shift_px = 6.0;
+  /// The target must face the camera: its normal within this of the line of sight [deg].
+  double max_incidence_deg = 70.0;
   /// 1σ of a detected corner in the refinement [px].
   double corner_sigma_px = 0.3;
   CornerRefineOptions refine;

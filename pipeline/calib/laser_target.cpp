@@ -720,6 +720,7 @@ bool LaserTargetOptions::isValid(std::string* why) const {
   if (!(size_tolerance > 0.0 && size_tolerance < 1.0)) return fail("size_tolerance must be in (0, 1)");
   if (!(centre_circle_fraction > 0.0 && centre_circle_fraction <= 1.0)) return fail("centre_circle_fraction must be in (0, 1]");
   if (!(gap_factor > 1.0)) return fail("gap_factor must be > 1");
+  if (!(max_incidence_deg > 0.0 && max_incidence_deg < 90.0)) return fail("max_incidence_deg must be in (0, 90)");
   if (!(occlusion_margin_m > 0.0)) return fail("occlusion_margin_m must be > 0");
   if (!(plane_tolerance_m > 0.0) || !(edge_sigma_floor_m > 0.0)) return fail("plane_tolerance_m and edge_sigma_floor_m must be > 0");
   if (!(huber_k > 0.0)) return fail("huber_k must be > 0");
@@ -762,6 +763,11 @@ LaserTargetResult detectLaserTarget(const PointMatrix& points, const TargetSpec&
     return fail("laser: target not found among " + std::to_string(segments.size()) + " planes (" + why + ")");
   const Segment& bg_seg = segments[pair->background];
   const Segment& fg_seg = segments[pair->foreground];
+  const double incidence =
+      std::acos(std::clamp(bg_seg.plane.normal.dot(-bg_seg.plane.centroid.normalized()), -1.0, 1.0)) / kDegToRad;
+  if (incidence > o.max_incidence_deg)
+    return fail("laser: the target is seen edge-on (" + std::to_string(incidence) + "° from facing the lidar, at most " +
+                std::to_string(o.max_incidence_deg) + "°); turn it towards the sensors");
 
   // 4. Final plane fits: the background from its points inside its placed outline (not the
   // support or a strip of another surface it touches), the foreground from its central circle.
@@ -791,7 +797,6 @@ LaserTargetResult detectLaserTarget(const PointMatrix& points, const TargetSpec&
   const EdgeContext ctx = makeEdgeContext(points, rings, label, o);
 
   TargetCorners initial{};
-  std::vector<int> groups;
   int next_group = 0;
   for (int rect = 0; rect < 2; ++rect) {
     const LaserPlane& plane = result.planes[rect];

@@ -62,6 +62,9 @@ struct LaserTargetOptions {
   /// ... and a segment must cover its rectangle: at most this fraction of its points outside the
   /// best-placed rectangle of the known size, and at most this relative shortfall of extent.
   double size_tolerance = 0.35;
+  /// The target must face the lidar: the angle between its normal and the line of sight to it
+  /// at most this [deg]. Beyond, returns graze the boards and edges smear along the line of sight.
+  double max_incidence_deg = 70.0;
   /// Final foreground fit: circle radius as a fraction of half the foreground's smaller side.
   double centre_circle_fraction = 0.8;
   /// A neighbour farther than `gap_factor` azimuth steps marks missing returns in between.

@@ -37,4 +37,5 @@ target_sources(semmap_drivers_tests PRIVATE
 
 # synthetic calibration-target scenes
 target_sources(semmap_drivers_tests PRIVATE
+  sim_target_test.cpp
 )

@@ -28,6 +28,18 @@ target_sources(semmap_pipeline_tests PRIVATE
 )
 target_link_libraries(semmap_pipeline_tests PRIVATE semmap_libsvm)
 
-# calibration
+# calibration (the drift test opens real KITTI frames through drivers' openSource)
 target_sources(semmap_pipeline_tests PRIVATE
+  calib_target_test.cpp
+  calib_least_squares_test.cpp
+  calib_rigid_fit_test.cpp
+  calib_corner_refine_test.cpp
+  calib_scan_rings_test.cpp
+  calib_laser_target_test.cpp
+  calib_image_target_test.cpp
+  calib_target_calibration_test.cpp
+  calib_extrinsic_error_test.cpp
+  calib_edge_alignment_test.cpp
+  calib_drift_refine_test.cpp
 )
+target_link_libraries(semmap_pipeline_tests PRIVATE semmap::drivers)

@@ -16,8 +16,8 @@ TEST(CalibExtrinsicError, PerturbationSizesAreTheErrors) {
   const Eigen::Isometry3d T = someExtrinsic();
   EXPECT_NEAR(rotationErrorDeg(perturbExtrinsic(T, {2, 0, 0}, {0, 0.1, 0}), T), 2.0, 1e-9);
   EXPECT_NEAR(translationErrorM(perturbExtrinsic(T, {2, 0, 0}, {0, 0.1, 0}), T), 0.1, 1e-12);
-  EXPECT_NEAR(rotationErrorDeg(perturbExtrinsic(T, {0, 0, -1.5}, {}), T), 1.5, 1e-9);
-  EXPECT_NEAR(translationErrorM(perturbExtrinsic(T, {}, {0.03, 0.04, 0}), T), 0.05, 1e-12);
+  EXPECT_NEAR(rotationErrorDeg(perturbExtrinsic(T, {0, 0, -1.5}, Eigen::Vector3d::Zero()), T), 1.5, 1e-9);
+  EXPECT_NEAR(translationErrorM(perturbExtrinsic(T, Eigen::Vector3d::Zero(), {0.03, 0.04, 0}), T), 0.05, 1e-12);
 }
 
 TEST(CalibExtrinsicError, IdentityAndSymmetry) {
@@ -31,7 +31,7 @@ TEST(CalibExtrinsicError, IdentityAndSymmetry) {
 
 TEST(CalibExtrinsicError, PerturbationAxesAreTheLidars) {
   // Yaw about the lidar's z moves a point ahead of the lidar sideways (to +y for positive yaw).
-  const Eigen::Isometry3d d = perturbation({0, 0, 90}, {});
+  const Eigen::Isometry3d d = perturbation({0, 0, 90}, Eigen::Vector3d::Zero());
   EXPECT_TRUE((d * Eigen::Vector3d(1, 0, 0)).isApprox(Eigen::Vector3d(0, 1, 0), 1e-12));
 }
 

@@ -9,9 +9,9 @@ namespace {
 
 CameraModel camera() {
   CameraModel c;
-  c.K << 900, 0, 639.5, 0, 900, 359.5, 0, 0, 1;
-  c.width = 1280;
-  c.height = 720;
+  c.K << 450, 0, 319.5, 0, 450, 179.5, 0, 0, 1;
+  c.width = 640;
+  c.height = 360;
   return c;
 }
 
@@ -26,9 +26,12 @@ Eigen::Isometry3d targetPose(double roll_deg, double yaw_deg) {
   return T;
 }
 
-/// The target drawn with OpenCV's anti-aliased polygons (sub-pixel vertices), blurred and noisy.
+/// The target drawn 8× supersampled (polygons with sub-pixel vertices), box-filtered down,
+/// blurred and noisy. A low-resolution pixel centre u sits at 8u + 3.5 in the fine image.
 cv::Mat render(const TargetSpec& spec, const Eigen::Isometry3d& T_camera_target, const CameraModel& cam, bool with_target) {
-  cv::Mat img(cam.height, cam.width, CV_8UC3, cv::Scalar(spec.surround_colour.b, spec.surround_colour.g, spec.surround_colour.r));
+  constexpr int kSuper = 8;
+  cv::Mat fine(cam.height * kSuper, cam.width * kSuper, CV_8UC3,
+               cv::Scalar(spec.surround_colour.b, spec.surround_colour.g, spec.surround_colour.r));
   if (with_target) {
     const TargetCorners c = transformCorners(T_camera_target, modelCorners(spec));
     for (int rect = 0; rect < 2; ++rect) {
@@ -36,12 +39,15 @@ cv::Mat render(const TargetSpec& spec, const Eigen::Isometry3d& T_camera_target,
       for (int k = 0; k < 4; ++k) {
         Eigen::Vector2d uv;
         cam.project(c[cornerIndex(rect, k)], &uv);
-        poly.emplace_back(static_cast<int>(std::lround(uv.x() * 256)), static_cast<int>(std::lround(uv.y() * 256)));
+        const Eigen::Vector2d f = kSuper * uv + Eigen::Vector2d::Constant(0.5 * (kSuper - 1));
+        poly.emplace_back(static_cast<int>(std::lround(f.x() * 16)), static_cast<int>(std::lround(f.y() * 16)));
       }
       const Bgr col = rect == 0 ? spec.background_colour : spec.foreground_colour;
-      cv::fillConvexPoly(img, poly, cv::Scalar(col.b, col.g, col.r), cv::LINE_AA, 8);
+      cv::fillConvexPoly(fine, poly, cv::Scalar(col.b, col.g, col.r), cv::LINE_8, 4);
     }
   }
+  cv::Mat img;
+  cv::resize(fine, img, cv::Size(cam.width, cam.height), 0, 0, cv::INTER_AREA);
   cv::GaussianBlur(img, img, cv::Size(0, 0), 0.6);
   cv::Mat noise(img.size(), CV_16SC3);
   cv::randn(noise, 0, 2);
@@ -63,7 +69,8 @@ TEST(CalibImageTarget, FindsSubPixelCornersAndTheirPose) {
       Eigen::Vector2d uv;
       cam.project(truth[i], &uv);
       EXPECT_LT((r.corners_px[i] - uv).norm(), 0.3) << "corner " << i;
-      EXPECT_LT((r.corners[i] - truth[i]).norm(), 0.01) << "corner " << i;
+      // Depth comes from the apparent size (~120 px here): 0.1 px of size is ~4 mm of depth.
+      EXPECT_LT((r.corners[i] - truth[i]).norm(), 0.02) << "corner " << i;
     }
     EXPECT_GT(r.edge_samples, 200);
     EXPECT_LT(r.reprojection_rms_px, 0.5);
@@ -81,7 +88,7 @@ TEST(CalibImageTarget, NoTargetIsAClearFailure) {
 TEST(CalibImageTarget, TargetCutByTheImageBorderIsRejected) {
   const TargetSpec spec;
   Eigen::Isometry3d T = targetPose(10, 0);
-  T.translation().x() = 2.6;  // half out of view
+  T.translation().x() = 3.6;  // partly out of view
   const ImageTargetResult r = detectImageTarget(render(spec, T, camera(), true), camera(), spec);
   EXPECT_FALSE(r.ok);
 }

@@ -37,6 +37,7 @@ TEST(ApplyConfigFile, ReadsEverySection) {
   applyConfigFile(writeConfig(R"({
       "map": "m.db", "model": "x.smm", "source": "sim:street?frames=3", "listen": "127.0.0.1:9001",
       "map_create": {"origin": [51.7, -1.2, 100], "resolution_m": 0.2},
+      "map_options": {"memory_budget_mb": 64, "flush_every_frames": 200, "warm_up_s": 0},
       "ingest": {"queue_capacity": 3, "workers": 2, "replay_speed": 0, "loop_source": true, "worker_nice": 5},
       "http": {"profile": "httplib-defaults", "threads": 32, "keep_alive_timeout_s": 1.5, "max_body_mb": 8},
       "auth": {"write_token": "w", "reads_open": false, "read_token": "r"},
@@ -48,6 +49,9 @@ TEST(ApplyConfigFile, ReadsEverySection) {
   EXPECT_EQ(c.http.port, 9001);
   EXPECT_DOUBLE_EQ(c.map_create.origin->lat_deg, 51.7);
   EXPECT_DOUBLE_EQ(c.map_create.resolution_m, 0.2);
+  EXPECT_EQ(c.map.memory_budget_mb, 64u);
+  EXPECT_EQ(c.map.flush_every_frames, 200u);
+  EXPECT_DOUBLE_EQ(c.map.warm_up_s, 0.0);
   EXPECT_EQ(c.ingest.queue_capacity, 3u);
   EXPECT_EQ(c.ingest.workers, 2);
   EXPECT_TRUE(c.ingest.loop_source);
@@ -126,10 +130,10 @@ TEST(Daemon, ServesAMapReadOnlyAndStopsCleanly) {
   int code = -1;
   std::thread runner([&] { code = d.run(); });
   httplib::Client http("127.0.0.1", d.port());
-  httplib::Result health;
+  auto health = http.Get("/v1/health");
   for (int i = 0; i < 100 && !health; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
     health = http.Get("/v1/health");
-    if (!health) std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   ASSERT_TRUE(health);
   EXPECT_EQ(health->status, 200);

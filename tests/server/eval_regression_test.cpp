@@ -40,11 +40,11 @@ nlohmann::json readJson(const std::string& path) {
   return nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
 }
 
-nlohmann::json evalJson(const std::string& data, const std::string& tag) {
+nlohmann::json evalJson(const std::string& data, const std::string& tag, const std::string& extra = "") {
   const std::string dir = test::tempDir(tag);
   const std::string out = dir + "/eval.json";
   const std::string model = test::sourceDir() + "/models/default.smm";
-  const int status = run(quote(semmapBinary()) + " eval " + quote(data) + " --model " + quote(model) + " --json", out);
+  const int status = run(quote(semmapBinary()) + " eval " + quote(data) + " --model " + quote(model) + " --json" + extra, out);
   EXPECT_EQ(status, 0) << "semmap eval failed; see " << out << ".err";
   return readJson(out);
 }
@@ -85,7 +85,17 @@ TEST(EvalRegression, SyntheticLogMatchesBaseline) {
   const std::string uri = base.at("regression").at("source").get<std::string>();
   ASSERT_EQ(run(quote(semmapBinary()) + " record " + quote(uri) + " --out " + quote(log), dir + "/record.txt"), 0)
       << "semmap record failed; see " << dir << "/record.txt.err";
-  compareWithBaseline(evalJson(log, "eval-regression-sim"), base, "synthetic log");
+  const std::string figures = dir + "/figures";
+  compareWithBaseline(evalJson(log, "eval-regression-sim", " --out " + quote(figures)), base, "synthetic log");
+  // The figures of --out are real PNGs.
+  for (const char* f : {"roc.png", "confusion_voted_classes_precision.png", "confusion_voted_meta_recall.png"}) {
+    std::ifstream png(figures + "/" + f, std::ios::binary);
+    char magic[8] = {};
+    png.read(magic, 8);
+    EXPECT_EQ(std::string(magic + 1, 3), "PNG") << f;
+  }
+  const nlohmann::json report = readJson(figures + "/report.json");
+  EXPECT_TRUE(report.is_object() && report.contains("timing_ms"));
 }
 
 TEST(EvalRegression, RealHeldOutFramesMatchBaseline) {

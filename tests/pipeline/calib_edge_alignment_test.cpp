@@ -1,0 +1,142 @@
+#include "pipeline/calib/edge_alignment.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <optional>
+
+#include "pipeline/calib/extrinsic_error.hpp"
+
+namespace semmap::calib {
+namespace {
+
+/// Posts (vertical rectangles facing the sensors) at several depths before a far wall, seen by a
+/// 32-beam lidar and a camera 0.27 m ahead of it. Ray-cast here, independent of the simulators.
+struct PostScene {
+  struct Post {
+    double x, y, half_width, grey;
+  };
+  std::vector<Post> posts = {{5, 1.2, 0.3, 0.9}, {7, -1.0, 0.4, 0.8}, {9, 2.5, 0.5, 0.85}, {12, -3.0, 0.6, 0.75},
+                             {6, -2.5, 0.25, 0.95}, {15, 0.5, 0.8, 0.7}};
+  double wall_x = 25.0;
+
+  /// Range along the unit ray from `o`, and the grey level there.
+  std::optional<std::pair<double, double>> cast(const Eigen::Vector3d& o, const Eigen::Vector3d& d) const {
+    std::optional<std::pair<double, double>> best;
+    if (d.x() <= 1e-6) return best;
+    for (const auto& p : posts) {
+      const double t = (p.x - o.x()) / d.x();
+      const Eigen::Vector3d q = o + t * d;
+      if (t > 0 && std::abs(q.y() - p.y) <= p.half_width && q.z() > -1.7 && q.z() < 1.5 && (!best || t < best->first))
+        best = std::make_pair(t, p.grey);
+    }
+    if (!best) best = std::make_pair((wall_x - o.x()) / d.x(), 0.25);
+    return best;
+  }
+
+  static CameraModel camera() {
+    CameraModel c;
+    c.K << 400, 0, 319.5, 0, 400, 119.5, 0, 0, 1;
+    c.width = 640;
+    c.height = 240;
+    return c;
+  }
+  static Eigen::Isometry3d extrinsic() {
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    T.linear() << 0, -1, 0, 0, 0, -1, 1, 0, 0;
+    T.translation() = -(T.linear() * Eigen::Vector3d(0.27, 0.0, -0.08));
+    return T;
+  }
+
+  Frame frame() const {
+    Frame f;
+    f.camera = camera();
+    f.T_camera_lidar = extrinsic();
+    const Eigen::Isometry3d T_lidar_camera = extrinsic().inverse();
+    cv::Mat img(f.camera.height, f.camera.width, CV_8UC3);
+    for (int v = 0; v < img.rows; ++v)
+      for (int u = 0; u < img.cols; ++u) {
+        double sum = 0;  // 2×2 supersampling for soft edges
+        for (int s = 0; s < 4; ++s) {
+          const Eigen::Vector2d uv(u - 0.25 + 0.5 * (s % 2), v - 0.25 + 0.5 * (s / 2));
+          const Eigen::Vector3d d = (T_lidar_camera.linear() * f.camera.unproject(uv, 1.0)).normalized();
+          sum += cast(T_lidar_camera.translation(), d)->second;
+        }
+        const auto g = static_cast<std::uint8_t>(255 * sum / 4);
+        img.at<cv::Vec3b>(v, u) = cv::Vec3b(g, g, g);
+      }
+    f.image_bgr = img;
+    std::vector<float> pts;
+    for (int l = 0; l < 32; ++l) {
+      const double el = (4.0 - 0.6 * l) * M_PI / 180;
+      for (double az = -M_PI; az < M_PI; az += 0.2 * M_PI / 180) {
+        const Eigen::Vector3d d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+        const auto hit = cast(Eigen::Vector3d::Zero(), d);
+        if (!hit) continue;
+        const Eigen::Vector3d p = hit->first * d;
+        pts.insert(pts.end(), {float(p.x()), float(p.y()), float(p.z()), 0.5f});
+      }
+    }
+    f.points_lidar = PointMatrix(static_cast<Eigen::Index>(pts.size() / 4), 4);
+    std::copy(pts.begin(), pts.end(), f.points_lidar.data());
+    return f;
+  }
+};
+
+TEST(CalibEdgeAlignment, InverseDistanceTransformDecaysByGammaPerPixel) {
+  cv::Mat1f e(21, 21, 0.0f);
+  e(10, 10) = 1.0f;
+  const double alpha = 0.25, gamma = 0.9;
+  const cv::Mat1f d = inverseDistanceTransform(e, alpha, gamma);
+  EXPECT_NEAR(d(10, 10), 1.0, 1e-6);
+  for (int k = 1; k <= 10; ++k) {
+    EXPECT_NEAR(d(10, 10 + k), (1 - alpha) * std::pow(gamma, k), 1e-5);
+    EXPECT_NEAR(d(10 - k, 10 - k), (1 - alpha) * std::pow(gamma, k), 1e-5);  // chessboard distance
+  }
+}
+
+TEST(CalibEdgeAlignment, EdgeImagePeaksAtAStep) {
+  cv::Mat img(20, 40, CV_8UC3, cv::Scalar(30, 30, 30));
+  img(cv::Rect(20, 0, 20, 20)).setTo(cv::Scalar(220, 220, 220));
+  const cv::Mat1f e = edgeImage(img, 0.0);
+  double max_val;
+  cv::Point at;
+  cv::minMaxLoc(e.row(10), nullptr, &max_val, nullptr, &at);
+  EXPECT_FLOAT_EQ(static_cast<float>(max_val), 1.0f);
+  EXPECT_TRUE(at.x == 19 || at.x == 20);
+  EXPECT_EQ(e(10, 5), 0.0f);
+}
+
+TEST(CalibEdgeAlignment, TrueExtrinsicScoresBestAndDriftScoreIsPure) {
+  const Frame f = PostScene{}.frame();
+  const EdgeFrame prepared = prepareEdgeFrame(f, f.T_camera_lidar);
+  ASSERT_GT(prepared.points.size(), 50u);
+  const double truth = edgeScore(prepared, f.T_camera_lidar);
+  for (int axis = 0; axis < 6; ++axis)
+    for (double sign : {-1.0, 1.0}) {
+      Eigen::Vector3d r = Eigen::Vector3d::Zero(), t = Eigen::Vector3d::Zero();
+      if (axis < 3) r[axis] = sign * 1.0;
+      else t[axis - 3] = sign * 0.1;
+      EXPECT_GT(truth, edgeScore(prepared, perturbExtrinsic(f.T_camera_lidar, r, t))) << "axis " << axis << " sign " << sign;
+    }
+  EXPECT_DOUBLE_EQ(driftScore(f, f.T_camera_lidar), driftScore(f, f.T_camera_lidar));
+  EXPECT_GT(driftScore(f, f.T_camera_lidar), driftScore(f, perturbExtrinsic(f.T_camera_lidar, {0, 1.5, 0}, Eigen::Vector3d::Zero())));
+}
+
+TEST(CalibEdgeAlignment, FrameWithoutImageHasNoScore) {
+  Frame f = PostScene{}.frame();
+  f.image_bgr = cv::Mat();
+  EXPECT_TRUE(std::isnan(driftScore(f, f.T_camera_lidar)));
+}
+
+TEST(CalibEdgeAlignment, OptionsValidation) {
+  EdgeAlignmentOptions o;
+  std::string why;
+  EXPECT_TRUE(o.isValid(&why)) << why;
+  o.idt_gamma = 1.0;
+  EXPECT_FALSE(o.isValid(&why));
+  EXPECT_NE(why.find("idt_gamma"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace semmap::calib
