@@ -4,12 +4,12 @@
 # semmap's hardened server, at 16 and 64 connections, in one run (wrk from Debian).
 #
 #   bash bench/http/run.sh                      # everything; results in $OUT/results.md
-#   SEMMAP_BENCH_DURATION=10 SEMMAP_BENCH_PROFILES=hardened bash bench/http/run.sh
+#   SEMMAP_BENCH_DURATION=10 SEMMAP_BENCH_RUNS=hardened:live bash bench/http/run.sh
 #
 # Environment: SEMMAP_BUILD_DIR (default build), SEMMAP_MODEL (default models/default.smm;
 # a small model is trained into $OUT when it is missing), SEMMAP_BENCH_OUT (work folder, kept
 # between runs: the map, log and points are built once), SEMMAP_BENCH_DURATION [s per wrk
-# run], SEMMAP_BENCH_CONNECTIONS, SEMMAP_BENCH_PROFILES, SEMMAP_BENCH_DRIVE (sim: URI of the
+# run], SEMMAP_BENCH_CONNECTIONS, SEMMAP_BENCH_RUNS, SEMMAP_BENCH_DRIVE (sim: URI of the
 # 1 km drive), SEMMAP_BENCH_LIVE_FRAMES (frames of that drive replayed live, A:B).
 # Measure on a quiet machine (`uptime`): the script prints the load it started with.
 set -euo pipefail
@@ -18,7 +18,9 @@ BUILD=${SEMMAP_BUILD_DIR:-build}
 OUT=${SEMMAP_BENCH_OUT:-${TMPDIR:-/tmp}/semmap-bench-http}
 DURATION=${SEMMAP_BENCH_DURATION:-20}
 CONNECTIONS=${SEMMAP_BENCH_CONNECTIONS:-"16 64"}
-PROFILES=${SEMMAP_BENCH_PROFILES:-"httplib-defaults hardened"}
+# profile:mode pairs; mode "live" replays the drive at 10 Hz, "read-only" serves the map alone
+# (to tell the HTTP layer's cost from the cost of fusing frames while serving).
+RUNS=${SEMMAP_BENCH_RUNS:-"httplib-defaults:live hardened:live hardened:read-only"}
 DRIVE=${SEMMAP_BENCH_DRIVE:-"sim:street?frames=250&length_m=1000&seed=7"}
 LIVE_FRAMES=${SEMMAP_BENCH_LIVE_FRAMES:-0:100}
 MODEL=${SEMMAP_MODEL:-models/default.smm}
@@ -76,6 +78,7 @@ start_daemon() {  # $1 = profile, $2 = "live" or "read-only"
 {"http": {"profile": "$profile"},
  "ingest": {"replay_speed": 1, "loop_source": true, "queue_capacity": 8, "workers": 1}}
 JSON
+  # (map_options stay at the daemon's defaults: the numbers are what a user gets.)
   local args=(--map "$OUT/run.db" --config "$OUT/$profile.json" --listen 127.0.0.1:0)
   [ "$mode" = live ] && args+=(--model "$MODEL" --source "$OUT/live.semlog")
   "$SEMMAPD" "${args[@]}" 2> "$OUT/semmapd-$profile.log" &
@@ -120,11 +123,13 @@ export SEMMAP_POINTS="$OUT/points.txt"
 # 5. Both server configurations, same map copy, same live stream, same queries.
 RESULTS="$OUT/results.md"
 {
-  echo "| server | conns | req/s | p50 ms | p99 ms | max ms | errors | non-2xx | live frames in / labelled / fused / dropped |"
-  echo "|---|---|---|---|---|---|---|---|---|"
+  echo "| server | ingest | conns | req/s | p50 ms | p99 ms | max ms | errors | non-2xx | live frames in / labelled / fused / dropped |"
+  echo "|---|---|---|---|---|---|---|---|---|---|"
 } > "$RESULTS"
-for profile in $PROFILES; do
-  start_daemon "$profile" live
+for run in $RUNS; do
+  profile=${run%%:*}
+  mode=${run#*:}
+  start_daemon "$profile" "$mode"
   sleep 3  # let the live stream start
   wrk -t2 -c16 -d3s -s "$LUA" "http://127.0.0.1:$PORT" > /dev/null  # warm the tile cache
   for c in $CONNECTIONS; do
@@ -135,7 +140,7 @@ for profile in $PROFILES; do
     fus1=$(metric semmap_frames_fused_total); drop1=$(dropped)
     val() { echo "$line" | tr ' ' '\n' | awk -F= -v k="$1" '$1 == k {print $2}'; }
     errors=$(( $(val errors_connect) + $(val errors_read) + $(val errors_write) + $(val errors_timeout) ))
-    printf '| %s | %s | %s | %s | %s | %s | %s | %s | %s / %s / %s / %s in %ss |\n' "$profile" "$c" "$(val rps)" \
+    printf '| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s / %s / %s / %s in %ss |\n' "$profile" "$mode" "$c" "$(val rps)" \
       "$(val p50_ms)" "$(val p99_ms)" "$(val max_ms)" "$errors" "$(val errors_status)" \
       $((in1 - in0)) $((lab1 - lab0)) $((fus1 - fus0)) $((drop1 - drop0)) "$DURATION" | tee -a "$RESULTS"
   done
