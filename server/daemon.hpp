@@ -66,9 +66,10 @@ struct MapCreateConfig {
 struct MapRuntimeConfig {
   std::size_t memory_budget_mb = 512;  // LRU budget of loaded tiles
   /// Tiles are written back every this many fused frames (frames themselves are committed one
-  /// by one). The write-back holds the map's exclusive lock, so a larger value means fewer
-  /// query stalls during ingest and a longer replay when a tile is next loaded.
-  std::size_t flush_every_frames = 50;
+  /// by one, and a clean stop flushes). The write-back holds the map's exclusive lock for
+  /// about a second on a 1 km map (measured, docs/api.md), so a live server flushes rarely:
+  /// the price is a longer replay of unflushed frames when a tile is loaded after a crash.
+  std::size_t flush_every_frames = 500;
   /// Before serving, load tiles (nearest the map's centre first) for up to this long, so the
   /// first queries do not pay for loading them. 0 = load lazily.
   double warm_up_s = 30.0;
