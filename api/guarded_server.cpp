@@ -359,6 +359,10 @@ GuardedServer::GuardedServer(ConnectionOptions options, RejectionObserver on_rej
     ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
   });
   set_tcp_nodelay(options_.tcp_nodelay);
+  // Our loop enforces these; httplib only uses them for the Keep-Alive header it writes,
+  // which should tell clients the truth.
+  set_keep_alive_max_count(options_.max_requests_per_connection);
+  set_keep_alive_timeout(std::max<time_t>(1, options_.keep_alive_timeout_ms / 1000));
   set_payload_max_length(options_.limits.max_body_bytes);  // second line of defence
 }
 

@@ -86,12 +86,13 @@ void Histogram::render(std::string& out, const std::string& name, const std::str
   sample(out, name + "_count", labels, static_cast<double>(cumulative));
 }
 
-RouteMetrics::RouteMetrics(std::vector<double> bounds_s) : latency_(std::move(bounds_s)) {}
+RouteMetrics::RouteMetrics(const std::vector<double>& bounds_s)
+    : latency_{Histogram(bounds_s), Histogram(bounds_s), Histogram(bounds_s)} {}
 
 void RouteMetrics::observe(int status, double seconds) {
   const int s = std::clamp(status, kMinStatus, kMaxStatus);
   by_status_[static_cast<std::size_t>(s - kMinStatus)].fetch_add(1, std::memory_order_relaxed);
-  latency_.observe(seconds);
+  latency_[s >= 500 ? 2 : (s >= 400 ? 1 : 0)].observe(seconds);
 }
 
 Metrics::Metrics() : drift_bits_(std::bit_cast<std::uint64_t>(std::numeric_limits<double>::quiet_NaN())) {}
@@ -176,9 +177,11 @@ std::string Metrics::renderPrometheus() const {
                    "\"",
                static_cast<double>(n));
   header(out, "semmap_http_request_duration_seconds", "histogram",
-         "Time from routing to response ready, by route pattern.");
+         "Time from routing to response ready, by route pattern and status class.");
   for (const auto& [route, r] : routes_)
-    r->latency_.render(out, "semmap_http_request_duration_seconds", "route=\"" + escapeLabel(route) + "\"");
+    for (std::size_t c = 0; c < r->latency_.size(); ++c)
+      r->latency_[c].render(out, "semmap_http_request_duration_seconds",
+                            "route=\"" + escapeLabel(route) + "\",status=\"" + RouteMetrics::kClassNames[c] + "\"");
   header(out, "semmap_http_rejected_total", "counter",
          "Requests refused by the connection guard before routing, by reason.");
   for (const auto& [reason, n] : rejected_)

@@ -32,17 +32,19 @@ class Histogram {
   std::atomic<std::uint64_t> sum_ns_{0};
 };
 
-/// Request counts by status and a latency histogram of one route. Lock-free to update.
+/// Request counts by status, and latency histograms by status class (2xx/3xx, 4xx, 5xx), of
+/// one route. Lock-free to update.
 class RouteMetrics {
  public:
-  explicit RouteMetrics(std::vector<double> bounds_s);
+  explicit RouteMetrics(const std::vector<double>& bounds_s);
   void observe(int status, double seconds);
 
  private:
   friend class Metrics;
   static constexpr int kMinStatus = 100, kMaxStatus = 599;
+  static constexpr const char* kClassNames[3] = {"2xx", "4xx", "5xx"};  // 1xx/3xx count as 2xx
   std::array<std::atomic<std::uint64_t>, kMaxStatus - kMinStatus + 1> by_status_{};
-  Histogram latency_;
+  std::array<Histogram, 3> latency_;
 };
 
 class Metrics {

@@ -414,7 +414,7 @@ paths:
         `semmap_frames_{in,labelled,fused,failed}_total`, `semmap_frames_dropped_total{reason}`,
         `semmap_queue_depth`, `semmap_queue_capacity`, `semmap_stage_duration_seconds{stage}`
         (histogram per pipeline stage, plus `label` and `fuse`),
-        `semmap_http_requests_total{route,status}`, `semmap_http_request_duration_seconds{route}`
+        `semmap_http_requests_total{route,status}`, `semmap_http_request_duration_seconds{route,status}` (status class 2xx/4xx/5xx)
         (histogram), `semmap_http_rejected_total{reason}` (refused before routing),
         `semmap_calibration_drift_score`.
       operationId: metrics

@@ -51,7 +51,10 @@ std::map<std::string, StaticFile> loadWebFiles(const std::string& dir) {
 
 void apply(const Reply& reply, httplib::Response& res) {
   res.status = reply.status;
-  for (const auto& [name, value] : reply.headers) res.set_header(name.c_str(), value);
+  for (const auto& [name, value] : reply.headers) {
+    res.headers.erase(name);  // a reply's header replaces a default one (Cache-Control)
+    res.set_header(name.c_str(), value);
+  }
   res.set_content(reply.body, reply.content_type.c_str());
 }
 

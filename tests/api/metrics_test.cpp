@@ -49,7 +49,8 @@ TEST(Metrics, RendersFramesQueueRequestsAndDrift) {
   EXPECT_TRUE(has(out, "semmap_stage_duration_seconds_count{stage=\"planes\"} 1\n"));
   EXPECT_TRUE(has(out, "semmap_http_requests_total{route=\"/v1/nearest\",status=\"200\"} 1\n"));
   EXPECT_TRUE(has(out, "semmap_http_requests_total{route=\"/v1/nearest\",status=\"400\"} 1\n"));
-  EXPECT_TRUE(has(out, "semmap_http_request_duration_seconds_count{route=\"/v1/nearest\"} 2\n"));
+  EXPECT_TRUE(has(out, "semmap_http_request_duration_seconds_count{route=\"/v1/nearest\",status=\"2xx\"} 1\n")) << out;
+  EXPECT_TRUE(has(out, "semmap_http_request_duration_seconds_count{route=\"/v1/nearest\",status=\"4xx\"} 1\n"));
   EXPECT_TRUE(has(out, "semmap_http_rejected_total{reason=\"header_too_long\"} 1\n"));
   EXPECT_TRUE(has(out, "semmap_calibration_drift_score NaN\n"));
   EXPECT_TRUE(has(out, "# TYPE semmap_http_request_duration_seconds histogram\n"));

@@ -260,7 +260,9 @@ TEST_F(ServerTest, MetricsCountRequestsByRouteAndStatus) {
   EXPECT_NE(text.find("semmap_http_requests_total{route=\"/v1/nearest\",status=\"200\"} 3\n"), std::string::npos) << text;
   EXPECT_NE(text.find("semmap_http_requests_total{route=\"/v1/nearest\",status=\"400\"} 1\n"), std::string::npos);
   EXPECT_NE(text.find("semmap_http_rejected_total{reason=\"reserved_header\"} 1\n"), std::string::npos);
-  EXPECT_NE(text.find("semmap_http_request_duration_seconds_bucket{route=\"/v1/nearest\",le=\"+Inf\"} 4\n"),
+  EXPECT_NE(text.find("semmap_http_request_duration_seconds_bucket{route=\"/v1/nearest\",status=\"2xx\",le=\"+Inf\"} 3\n"),
+            std::string::npos);
+  EXPECT_NE(text.find("semmap_http_request_duration_seconds_bucket{route=\"/v1/nearest\",status=\"4xx\",le=\"+Inf\"} 1\n"),
             std::string::npos);
 }
 
