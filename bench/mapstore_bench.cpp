@@ -13,8 +13,12 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iostream>
 #include <random>
+#include <thread>
+
+#include <malloc.h>
 
 #include "drivers/source.hpp"
 #include "mapstore/semantic_map.hpp"
@@ -112,6 +116,10 @@ BENCHMARK(BM_OctomapInsertPointCloud)->Unit(benchmark::kMillisecond)->MinTime(2.
 
 // ---- the report sections --------------------------------------------------------------------
 
+/// Bytes the allocator has handed out and not got back (glibc): the map's real footprint,
+/// unlike RSS, which keeps pages freed by earlier benchmarks.
+double heapInUseMb() { return double(mallinfo2().uordblks) / (1 << 20); }
+
 double rssMb() {
   std::ifstream in("/proc/self/status");
   for (std::string line; std::getline(in, line);)
@@ -155,45 +163,76 @@ void reportRayCastRatio() {
             << " ms, ratio " << median(ours) / median(stock) << "\n";
 }
 
-void reportOneKilometre() {
-  const test::StreetParams p = kittiSize(1000);
-  test::StreetScene scene(p);
-  const std::string db = scratch("km");
-  const double rss0 = rssMb();
-  auto map = SemanticMap::open(db, mapOptions(p.origin));
-  const auto run = map->beginRun("1km", "noisy");
-  const auto t0 = std::chrono::steady_clock::now();
-  double integrate_ms = 0;
-  for (std::size_t i = 0; i < scene.frames(); ++i) {
-    const auto f = scene.frame(i);
-    const auto a = std::chrono::steady_clock::now();
-    map->integrate(run, f.scan, f.pose);
-    integrate_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count();
-  }
-  map->flush();
-  const double build_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  const MapInfo info = map->info();
-  const double rss1 = rssMb();
-  const ClassId pavement = *map->classes().find("pavement");
-  std::mt19937 rng(7);
+struct Latency {
+  double median_ms = 0, p99_ms = 0, max_ms = 0;
+};
+
+/// Random nearest-pavement queries along the drive: at least `n`, and until `more()` is false.
+Latency nearestLatency(const SemanticMap& map, int n, std::uint32_t seed, const std::function<bool()>& more = {}) {
+  const ClassId pavement = *map.classes().find("pavement");
+  std::mt19937 rng(seed);
   std::uniform_real_distribution<double> along(0.0, 1000.0), across(-3.5, 3.5);
-  std::vector<double> latency_ms;
-  for (int q = 0; q < 2000; ++q) {
+  std::vector<double> ms;
+  for (int q = 0; q < n || (more && more()); ++q) {
     NearestQuery nq;
     nq.at_enu = Eigen::Vector3d(along(rng), across(rng), 0.5);
     nq.cls = pavement;
     const auto a = std::chrono::steady_clock::now();
-    const auto hits = map->nearest(nq);
-    latency_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count());
+    const auto hits = map.nearest(nq);
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count());
     benchmark::DoNotOptimize(hits);
   }
-  std::sort(latency_ms.begin(), latency_ms.end());
-  std::cout << "[1 km] " << scene.frames() << " frames at 0.1 m built in " << build_s << " s (integrate mean "
-            << integrate_ms / double(scene.frames()) << " ms/frame): " << info.voxels << " labelled voxels, " << info.tiles
-            << " tiles\n[1 km] memory: tiles in RAM (estimate) " << double(info.loaded_bytes) / (1 << 20)
-            << " MB, process RSS growth " << rss1 - rss0 << " MB, file (db + wal) " << fileMb(db) << " MB\n"
-            << "[1 km] nearest pavement, 2000 random queries on the drive: median " << latency_ms[latency_ms.size() / 2]
-            << " ms, p95 " << latency_ms[latency_ms.size() * 95 / 100] << " ms, max " << latency_ms.back() << " ms\n";
+  std::sort(ms.begin(), ms.end());
+  return {ms[ms.size() / 2], ms[ms.size() * 99 / 100], ms.back()};
+}
+
+void reportOneKilometre() {
+  const test::StreetParams p = kittiSize(1000);
+  test::StreetScene scene(p);
+  const std::string db = scratch("km");
+  malloc_trim(0);
+  const double rss0 = rssMb(), heap0 = heapInUseMb();
+  auto map = SemanticMap::open(db, mapOptions(p.origin));
+  const auto run = map->beginRun("1km", "noisy");
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<double> integrate_ms;
+  for (std::size_t i = 0; i < scene.frames(); ++i) {
+    const auto f = scene.frame(i);
+    const auto a = std::chrono::steady_clock::now();
+    map->integrate(run, f.scan, f.pose);
+    integrate_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count());
+  }
+  map->flush();
+  const double build_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const MapInfo info = map->info();
+  malloc_trim(0);
+  const double rss1 = rssMb(), heap1 = heapInUseMb();
+  std::cout << "[1 km] " << scene.frames() << " frames at 0.1 m built in " << build_s << " s (integrate median "
+            << median(integrate_ms) << " ms/frame, incl. scene-size commits): " << info.voxels << " labelled voxels, "
+            << info.tiles << " tiles\n[1 km] memory: map estimate " << double(info.loaded_bytes) / (1 << 20)
+            << " MB (query snapshots " << double(info.loaded_bytes - info.writer_bytes) / (1 << 20)
+            << " MB + writer trees " << double(info.writer_bytes) / (1 << 20) << " MB), heap in use +"
+            << heap1 - heap0 << " MB, process RSS +" << rss1 - rss0 << " MB, file (db + wal) " << fileMb(db) << " MB\n";
+  const Latency idle = nearestLatency(*map, 2000, 7);
+  std::cout << "[1 km] nearest pavement, 2000 random queries on the drive: median " << idle.median_ms << " ms, p99 "
+            << idle.p99_ms << " ms, max " << idle.max_ms << " ms\n";
+  // The same queries while a second run of the drive is fused on another thread.
+  std::atomic<bool> stop{false};
+  std::atomic<int> fused{0};
+  std::thread writer([&] {
+    const auto run2 = map->beginRun("1km-again", "noisy");
+    for (std::size_t i = 0; i < scene.frames() && !stop; ++i) {
+      const auto f = scene.frame(i);
+      map->integrate(run2, f.scan, f.pose);
+      ++fused;
+    }
+    stop = true;
+  });
+  const Latency busy = nearestLatency(*map, 2000, 8, [&] { return fused < 100 && !stop; });
+  stop = true;
+  writer.join();
+  std::cout << "[1 km] nearest pavement while fusing (" << fused << " frames fused meanwhile): median " << busy.median_ms
+            << " ms, p99 " << busy.p99_ms << " ms, max " << busy.max_ms << " ms\n";
 }
 
 struct FusionRow {
@@ -285,8 +324,8 @@ int main(int argc, char** argv) {
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();
+  semmap::reportOneKilometre();
   semmap::reportRayCastRatio();
   semmap::reportFusion();
-  semmap::reportOneKilometre();
   return 0;
 }

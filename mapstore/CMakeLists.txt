@@ -12,10 +12,10 @@ target_sources(semmap_mapstore PRIVATE
   georef.cpp
   voxel_grid.cpp
   frame_voxels.cpp
-  kd_tree.cpp
   sqlite.cpp
   store.cpp
   tile.cpp
+  tile_snapshot.cpp
   semantic_map.cpp
   regions.cpp
   export.cpp

@@ -8,9 +8,7 @@
 #include <chrono>
 #include <cmath>
 #include <ctime>
-#include <list>
 #include <mutex>
-#include <shared_mutex>
 #include <sstream>
 #include <unordered_map>
 
@@ -18,6 +16,7 @@
 #include "mapstore/georef.hpp"
 #include "mapstore/store.hpp"
 #include "mapstore/tile.hpp"
+#include "mapstore/tile_snapshot.hpp"
 #include "pipeline/error.hpp"
 
 namespace semmap {
@@ -69,25 +68,27 @@ void requireFinite(const Eigen::Vector3d& p, const char* field) {
   if (!p.allFinite()) throw Error(ErrorKind::kInvalidArgument, field, "must be finite");
 }
 
-/// A shared mutex that lets a waiting writer in: glibc's rwlock prefers readers, so a steady
-/// stream of queries would starve ingest. The writer holds `gate_` while it waits; new readers
-/// pass the gate first, so they queue behind it and the current readers drain.
-class WriterPriorityMutex {
- public:
-  void lock() {
-    std::lock_guard g(gate_);
-    rw_.lock();
-  }
-  void unlock() { rw_.unlock(); }
-  void lock_shared() {
-    { std::lock_guard g(gate_); }
-    rw_.lock_shared();
-  }
-  void unlock_shared() { rw_.unlock_shared(); }
+/// One tile of the map as readers see it. Immutable once published in a MapView.
+struct TileEntry {
+  std::int64_t id = 0;               // tiles.id in the store
+  Eigen::AlignedBox3d bounds_enu;    // of the voxels frames put in it
+  std::uint64_t generation = 0;      // bumped by the writer whenever the tile's content changes
+  std::shared_ptr<const TileSnapshot> snapshot;  // null: not in memory (load from the store)
+};
 
- private:
-  std::mutex gate_;
-  std::shared_mutex rw_;
+/// The map as one query sees it: every frame up to `seq`, no later one (copy-on-write: the
+/// writer publishes a new view after each frame; a query keeps the one it started with).
+struct MapView {
+  std::int64_t seq = 0;
+  std::unordered_map<TileKey, TileEntry, TileKeyHash> tiles;
+  std::size_t snapshot_bytes = 0;  // memory of the snapshots held
+};
+
+/// A tree the writer keeps to apply frames to, and when it last used it.
+struct WriterTile {
+  std::shared_ptr<Tile> tile;
+  std::uint64_t last_used = 0;
+  std::size_t bytes = 0;
 };
 
 class SemanticMapImpl final : public SemanticMap {
@@ -120,12 +121,6 @@ class SemanticMapImpl final : public SemanticMap {
   GeoPoint toWgs84(const Eigen::Vector3d& enu) const override { return geo_->toWgs84(enu); }
 
  private:
-  struct CacheEntry {
-    std::shared_ptr<Tile> tile;
-    std::list<TileKey>::iterator lru;
-    std::size_t bytes = 0;
-  };
-
   std::unique_ptr<MapStore> store_;
   MapOptions options_;
   ClassSet classes_;
@@ -134,34 +129,45 @@ class SemanticMapImpl final : public SemanticMap {
   VoxelGrid grid_;
   FusionParams fusion_;
 
-  // Lock order: writer_mutex_ → state_mutex_ → load_mutex_ → reader_db_mutex_ → cache_mutex_.
-  std::mutex writer_mutex_;                 // one writer at a time
-  mutable WriterPriorityMutex state_mutex_;  // exclusive while tiles change; shared per query
-  mutable std::mutex load_mutex_;           // one tile load at a time (no double loads)
-  mutable std::mutex reader_db_mutex_;      // the store's reader connection
-  mutable std::mutex cache_mutex_;          // cache_, lru_, cached_bytes_
-  mutable std::unordered_map<TileKey, CacheEntry, TileKeyHash> cache_;
-  mutable std::list<TileKey> lru_;          // most recently used first
-  mutable std::size_t cached_bytes_ = 0;
-  std::atomic<std::int64_t> applied_seq_{0};  // every frame up to here is in the cached tiles
+  // Lock order: writer_mutex_ → load_mutex_ → reader_db_mutex_ → view_mutex_. Queries take
+  // view_mutex_ only to copy the view pointer; they never wait for a frame being applied.
+  std::mutex writer_mutex_;             // one writer at a time; guards writer_tiles_
+  mutable std::mutex load_mutex_;       // one cold tile load by readers at a time
+  mutable std::mutex reader_db_mutex_;  // the store's reader connection
+  mutable std::mutex view_mutex_;       // view_ (the pointer, not what it points to)
+  mutable std::shared_ptr<const MapView> view_;
+  mutable std::atomic<std::uint64_t> tick_{0};  // LRU clock
+  std::unordered_map<TileKey, WriterTile, TileKeyHash> writer_tiles_;
+  std::size_t writer_bytes_ = 0;
+  std::atomic<std::size_t> writer_bytes_estimate_{0};  // writer_bytes_ for readers (info)
   std::size_t frames_since_flush_ = 0;
 
-  std::shared_ptr<Tile> cachedTile(const TileKey& key) const;
-  /// The tile (loaded and brought up to applied_seq_ if needed); null when the map has none.
-  /// `writer`: called by the writer under the exclusive lock (may flush tiles it evicts).
-  std::shared_ptr<Tile> tile(const TileKey& key, bool writer = false) const;
-  void recordSize(const TileKey& key) const;
-  /// Evicts least recently used tiles until under budget (never `keep`). A writer flushes a
-  /// changed tile first; a reader may drop it (the store's frames rebuild it on next load).
-  void enforceBudget(const TileKey* keep, bool writer) const;
+  std::shared_ptr<const MapView> view() const {
+    std::lock_guard v(view_mutex_);
+    return view_;
+  }
+  /// Budget for the writer's trees: a quarter of the memory budget, at most 64 MiB (a robot
+  /// touches the few tiles around it; the rest of the map is held as snapshots).
+  std::size_t writerBudget() const { return std::min<std::size_t>(options_.memory_budget_bytes / 4, 64u << 20); }
+  /// The snapshot of a tile for a query on view `v`: the published one, or (evicted / not
+  /// loaded yet) one built from the store, kept when the writer did not change the tile since.
+  std::shared_ptr<const TileSnapshot> snapshotOf(const TileKey& key, const TileEntry& e) const;
+  /// A tile's tree from the store: its blob plus the frames after it, up to `up_to_seq`; a
+  /// damaged or outdated blob is rebuilt from all its frames. Null when the store has none.
+  std::shared_ptr<Tile> loadTree(const TileKey& key, std::int64_t up_to_seq) const;
+  /// The writer's tree of a tile (loaded when needed), under writer_mutex_.
+  std::shared_ptr<Tile> writerTile(const TileKey& key, std::int64_t up_to_seq);
+  /// Drops least recently used clean trees (after writing dirty ones) until under budget.
+  void enforceWriterBudget();
+  /// Under view_mutex_: evicts least recently used snapshots from `v` until under budget,
+  /// never `keep`.
+  void enforceSnapshotBudget(MapView& v, const TileKey* keep) const;
   void flushLocked();
   void flushTile(Tile& t);
-  std::vector<StoredTile> tilesIn(const Eigen::AlignedBox3d& box) const {
-    std::lock_guard db(reader_db_mutex_);
-    return store_->tilesIn(box);
-  }
   LeafMask maskOf(ClassId node) const;
   VoxelHit hitOf(const VoxelIndex& index, const ClassBelief& belief, const LeafMask& mask, double distance) const;
+  /// Entries of `v` whose bounds come within `box` (by key range when small, else all).
+  std::vector<std::pair<TileKey, const TileEntry*>> entriesIn(const MapView& v, const Eigen::AlignedBox3d& box) const;
 };
 
 StoredMeta metaFor(const MapOptions& o, const ClassSet& classes) {
@@ -218,7 +224,13 @@ SemanticMapImpl::SemanticMapImpl(const std::string& path, const MapOptions& opti
   std::string why;
   if (options.memory_budget_bytes == 0 || options.flush_every_frames == 0)
     throw Error(ErrorKind::kInvalidArgument, "memory_budget_bytes / flush_every_frames", "must be positive");
-  applied_seq_ = store_->maxFrameSeq();
+  auto v = std::make_shared<MapView>();
+  {
+    std::lock_guard db(reader_db_mutex_);
+    v->seq = store_->maxFrameSeq();
+    for (const StoredTile& t : store_->allTiles()) v->tiles[t.key] = TileEntry{t.id, t.bounds_enu, 0, nullptr};
+  }
+  view_ = std::move(v);
 }
 
 SemanticMapImpl::~SemanticMapImpl() {
@@ -247,151 +259,248 @@ bool SemanticMapImpl::integrate(std::int64_t run_id, const LabelledScan& scan, c
   const std::vector<std::uint64_t> free = freeVoxels(frame, grid_.resolution_m());
   const std::vector<TileTouch> touches = touchedTiles(frame, free, grid_);
   const std::vector<std::uint8_t> blob = encode(frame);
+  const std::int64_t before = view()->seq;
   const auto seq = store_->commitFrame(run_id, scan.stamp_ns, scan.frame_id, pose.source,
                                        static_cast<std::int64_t>(frame.points_used), blob, touches);
   if (!seq) return false;
 
-  // Committed: now make it visible, all tiles at once, under the exclusive lock.
-  // Load every touched tile first (each brought up to the previous frame), then apply: a tile
-  // evicted while another loads is rebuilt later from the frames, this one included.
-  std::unique_lock state(state_mutex_);
-  std::vector<std::shared_ptr<Tile>> targets;
+  // Committed. Apply it to the writer's trees (each brought up to the previous frame first),
+  // then build the touched tiles' new snapshots, all while queries go on reading the old view.
+  std::vector<std::pair<const TileTouch*, std::shared_ptr<Tile>>> targets;
   for (const TileTouch& t : touches) {
-    targets.push_back(tile(t.key, /*writer=*/true));
-    if (!targets.back()) throw Error(ErrorKind::kInternal, store_->path(), "tile committed but not found");
+    targets.emplace_back(&t, writerTile(t.key, before));
+    if (!targets.back().second) throw Error(ErrorKind::kInternal, store_->path(), "tile committed but not found");
   }
-  for (const auto& t : targets) t->apply(frame, free, fusion_, num_classes_, *seq);
-  applied_seq_ = *seq;
-  for (const TileTouch& t : touches) recordSize(t.key);
+  const auto base = view();
+  std::vector<std::pair<TileKey, std::shared_ptr<const TileSnapshot>>> fresh;
+  std::vector<Tile::Change> changed;
+  for (auto& [touch, tile] : targets) {
+    changed.clear();
+    tile->apply(frame, free, fusion_, num_classes_, *seq, &changed);
+    auto it = base->tiles.find(touch->key);
+    const TileSnapshot* old = it != base->tiles.end() ? it->second.snapshot.get() : nullptr;
+    if (old) {
+      std::vector<VoxelChange> changes;
+      changes.reserve(changed.size());
+      for (const auto& c : changed) changes.push_back(TileSnapshot::changeOf(*tile, c, classes_));
+      fresh.emplace_back(touch->key, old->patched(std::move(changes), classes_));
+    } else {
+      fresh.emplace_back(touch->key, TileSnapshot::fromTile(*tile, classes_));
+    }
+  }
+  // Publish: one pointer swap makes the whole frame visible at once.
+  {
+    std::lock_guard v(view_mutex_);
+    auto next = std::make_shared<MapView>(*view_);
+    next->seq = *seq;
+    const std::uint64_t now = ++tick_;
+    for (std::size_t i = 0; i < fresh.size(); ++i) {
+      TileEntry& e = next->tiles[fresh[i].first];
+      if (e.snapshot) next->snapshot_bytes -= e.snapshot->memoryBytes();
+      e.id = targets[i].second->id();
+      e.bounds_enu.extend(targets[i].first->bounds_enu);
+      ++e.generation;
+      e.snapshot = std::move(fresh[i].second);
+      e.snapshot->touch(now);
+      next->snapshot_bytes += e.snapshot->memoryBytes();
+    }
+    enforceSnapshotBudget(*next, nullptr);
+    view_ = std::move(next);
+  }
   if (++frames_since_flush_ >= options_.flush_every_frames) flushLocked();
-  enforceBudget(nullptr, /*writer=*/true);
+  enforceWriterBudget();
   return true;
 }
 
 void SemanticMapImpl::removeRun(std::int64_t run_id) {
   std::lock_guard w(writer_mutex_);
   const std::vector<TileKey> reset = store_->removeRun(run_id);
-  std::unique_lock state(state_mutex_);
-  {
-    std::lock_guard c(cache_mutex_);
-    for (const TileKey& k : reset) {
-      auto it = cache_.find(k);
-      if (it == cache_.end()) continue;
-      cached_bytes_ -= it->second.bytes;
-      lru_.erase(it->second.lru);
-      cache_.erase(it);
-    }
-  }
-  // Rebuild eagerly from the remaining frames so the store holds materialised tiles again.
   for (const TileKey& k : reset) {
-    if (auto t = tile(k, /*writer=*/true)) {
-      flushTile(*t);
-      recordSize(k);
-      enforceBudget(&k, true);
-    }
+    auto it = writer_tiles_.find(k);
+    if (it == writer_tiles_.end()) continue;
+    writer_bytes_ -= it->second.bytes;
+    writer_tiles_.erase(it);
   }
+  std::vector<StoredTile> rows;
+  std::int64_t seq = 0;
+  {
+    std::lock_guard db(reader_db_mutex_);
+    rows = store_->allTiles();
+    seq = store_->maxFrameSeq();
+  }
+  std::unordered_map<TileKey, const StoredTile*, TileKeyHash> by_key;
+  for (const auto& r : rows) by_key[r.key] = &r;
+  // Rebuild eagerly from the remaining frames so the store holds materialised tiles again.
+  std::vector<std::pair<TileKey, std::shared_ptr<const TileSnapshot>>> fresh;
+  for (const TileKey& k : reset) {
+    if (!by_key.count(k)) continue;  // no frame touches it any more: deleted
+    auto t = writerTile(k, seq);
+    if (!t) continue;
+    flushTile(*t);
+    fresh.emplace_back(k, TileSnapshot::fromTile(*t, classes_));
+  }
+  std::lock_guard v(view_mutex_);
+  auto next = std::make_shared<MapView>(*view_);
+  next->seq = seq;
+  for (const TileKey& k : reset) {
+    auto it = next->tiles.find(k);
+    if (it == next->tiles.end()) continue;
+    if (it->second.snapshot) next->snapshot_bytes -= it->second.snapshot->memoryBytes();
+    if (!by_key.count(k)) next->tiles.erase(it);
+  }
+  for (auto& [k, snap] : fresh) {
+    TileEntry& e = next->tiles[k];
+    e.id = by_key[k]->id;
+    e.bounds_enu = by_key[k]->bounds_enu;
+    ++e.generation;
+    snap->touch(++tick_);
+    next->snapshot_bytes += snap->memoryBytes();
+    e.snapshot = std::move(snap);
+  }
+  enforceSnapshotBudget(*next, nullptr);
+  view_ = std::move(next);
+  enforceWriterBudget();
 }
 
 void SemanticMapImpl::flush() {
   std::lock_guard w(writer_mutex_);
-  std::unique_lock state(state_mutex_);
   flushLocked();
 }
 
 void SemanticMapImpl::flushLocked() {
-  std::vector<std::shared_ptr<Tile>> dirty;
-  {
-    std::lock_guard c(cache_mutex_);
-    for (auto& [k, e] : cache_)
-      if (e.tile->dirty()) dirty.push_back(e.tile);
-  }
-  for (auto& t : dirty) flushTile(*t);
+  for (auto& [k, wt] : writer_tiles_) flushTile(*wt.tile);
   frames_since_flush_ = 0;
 }
 
 void SemanticMapImpl::flushTile(Tile& t) {
   if (!t.dirty()) return;
   const auto blob = t.serialise();
-  store_->writeTile(t.id(), applied_seq_, blob, t.statsBlob(classes_));
+  store_->writeTile(t.id(), t.appliedSeq(), blob, t.statsBlob(classes_));
   t.markClean();
 }
 
-std::shared_ptr<Tile> SemanticMapImpl::cachedTile(const TileKey& key) const {
-  std::lock_guard c(cache_mutex_);
-  auto it = cache_.find(key);
-  if (it == cache_.end()) return nullptr;
-  lru_.splice(lru_.begin(), lru_, it->second.lru);
+std::shared_ptr<Tile> SemanticMapImpl::loadTree(const TileKey& key, std::int64_t up_to_seq) const {
+  const std::string where = store_->path() + " tile (" + std::to_string(key.tx) + "," + std::to_string(key.ty) + ")";
+  for (const bool from_frames : {false, true}) {
+    std::vector<StoredFrame> replay;
+    std::optional<StoredTile> row;
+    {
+      std::lock_guard db(reader_db_mutex_);
+      row = store_->loadTile(key, up_to_seq, &replay, from_frames);
+    }
+    if (!row) return nullptr;
+    auto t = std::make_shared<Tile>(row->id, key, grid_);
+    try {
+      t->restore(row->tree, where);
+    } catch (const Error&) {
+      // The frames are the source of truth: a damaged or outdated tree is rebuilt from them.
+      if (!from_frames) continue;
+      throw;
+    }
+    t->setAppliedSeq(row->applied_seq);
+    for (const StoredFrame& f : replay) {
+      const FrameVoxels frame = decode(f.voxels, where + " frame " + std::to_string(f.seq));
+      t->apply(frame, freeVoxels(frame, grid_.resolution_m()), fusion_, num_classes_, f.seq);
+    }
+    return t;
+  }
+  return nullptr;
+}
+
+std::shared_ptr<Tile> SemanticMapImpl::writerTile(const TileKey& key, std::int64_t up_to_seq) {
+  auto it = writer_tiles_.find(key);
+  if (it == writer_tiles_.end()) {
+    auto t = loadTree(key, up_to_seq);
+    if (!t) return nullptr;
+    WriterTile wt{t, 0, t->memoryBytes()};
+    writer_bytes_ += wt.bytes;
+    it = writer_tiles_.emplace(key, std::move(wt)).first;
+  }
+  it->second.last_used = ++tick_;
   return it->second.tile;
 }
 
-std::shared_ptr<Tile> SemanticMapImpl::tile(const TileKey& key, bool writer) const {
-  if (auto t = cachedTile(key)) return t;
+void SemanticMapImpl::enforceWriterBudget() {
+  writer_bytes_ = 0;
+  for (auto& [k, wt] : writer_tiles_) writer_bytes_ += (wt.bytes = wt.tile->memoryBytes());
+  while (writer_bytes_ > writerBudget() && writer_tiles_.size() > 1) {
+    auto victim = std::min_element(writer_tiles_.begin(), writer_tiles_.end(),
+                                   [](const auto& a, const auto& b) { return a.second.last_used < b.second.last_used; });
+    flushTile(*victim->second.tile);
+    writer_bytes_ -= victim->second.bytes;
+    writer_tiles_.erase(victim);
+  }
+  writer_bytes_estimate_ = writer_bytes_;
+}
+
+void SemanticMapImpl::enforceSnapshotBudget(MapView& v, const TileKey* keep) const {
+  const std::size_t budget = options_.memory_budget_bytes - std::min(options_.memory_budget_bytes, writerBudget());
+  while (v.snapshot_bytes > budget) {
+    TileEntry* victim = nullptr;
+    for (auto& [k, e] : v.tiles)
+      if (e.snapshot && !(keep && k == *keep) && (!victim || e.snapshot->lastUsed() < victim->snapshot->lastUsed()))
+        victim = &e;
+    if (!victim) return;
+    v.snapshot_bytes -= victim->snapshot->memoryBytes();
+    victim->snapshot.reset();
+  }
+}
+
+std::shared_ptr<const TileSnapshot> SemanticMapImpl::snapshotOf(const TileKey& key, const TileEntry& e) const {
+  if (e.snapshot) {
+    e.snapshot->touch(++tick_);
+    return e.snapshot;
+  }
   std::lock_guard load(load_mutex_);
-  if (auto t = cachedTile(key)) return t;
-  std::vector<StoredFrame> replay;
-  std::optional<StoredTile> row;
   {
-    std::lock_guard db(reader_db_mutex_);
-    row = store_->loadTile(key, applied_seq_, &replay);
-  }
-  if (!row) return nullptr;
-  const std::string where = store_->path() + " tile (" + std::to_string(key.tx) + "," + std::to_string(key.ty) + ")";
-  auto t = std::make_shared<Tile>(row->id, key, grid_);
-  t->restore(row->tree, where);
-  t->setAppliedSeq(row->applied_seq);
-  for (const StoredFrame& f : replay) {
-    const FrameVoxels frame = decode(f.voxels, where + " frame " + std::to_string(f.seq));
-    t->apply(frame, freeVoxels(frame, grid_.resolution_m()), fusion_, num_classes_, f.seq);
-  }
-  {
-    std::lock_guard c(cache_mutex_);
-    lru_.push_front(key);
-    cache_[key] = CacheEntry{t, lru_.begin(), 0};
-  }
-  recordSize(key);
-  enforceBudget(&key, writer);
-  return t;
-}
-
-void SemanticMapImpl::recordSize(const TileKey& key) const {
-  std::shared_ptr<Tile> t;
-  {
-    std::lock_guard c(cache_mutex_);
-    auto it = cache_.find(key);
-    if (it == cache_.end()) return;
-    t = it->second.tile;
-  }
-  const std::size_t bytes = t->memoryBytes();
-  std::lock_guard c(cache_mutex_);
-  auto it = cache_.find(key);
-  if (it == cache_.end()) return;
-  cached_bytes_ = cached_bytes_ - it->second.bytes + bytes;
-  it->second.bytes = bytes;
-}
-
-void SemanticMapImpl::enforceBudget(const TileKey* keep, bool writer) const {
-  for (;;) {
-    std::shared_ptr<Tile> victim;
-    {
-      std::lock_guard c(cache_mutex_);
-      if (cached_bytes_ <= options_.memory_budget_bytes || cache_.size() <= 1) return;
-      auto it = std::prev(lru_.end());
-      if (keep && *it == *keep) {
-        if (it == lru_.begin()) return;
-        it = std::prev(it);
-      }
-      auto entry = cache_.find(*it);
-      victim = entry->second.tile;
-      if (!writer || !victim->dirty()) {
-        cached_bytes_ -= entry->second.bytes;
-        lru_.erase(entry->second.lru);
-        cache_.erase(entry);
-        continue;
-      }
+    const auto now = view();
+    auto it = now->tiles.find(key);
+    if (it != now->tiles.end() && it->second.generation == e.generation && it->second.snapshot) {
+      it->second.snapshot->touch(++tick_);
+      return it->second.snapshot;  // another reader loaded it meanwhile
     }
-    // Only the writer reaches here, holding the exclusive state lock: write, then drop.
-    const_cast<SemanticMapImpl*>(this)->flushTile(*victim);
   }
+  // The store's tile up to the newest published frame. A frame committed but not yet published
+  // is not replayed; the writer publishes a tile it changed with a new generation, so a
+  // snapshot of a tile that changed meanwhile serves this query only and is not kept.
+  const auto tree = loadTree(key, view()->seq);
+  if (!tree) return nullptr;
+  auto snap = TileSnapshot::fromTile(*tree, classes_);
+  snap->touch(++tick_);
+  std::lock_guard v(view_mutex_);
+  auto it = view_->tiles.find(key);
+  if (it == view_->tiles.end() || it->second.generation != e.generation || it->second.snapshot)
+    return snap;
+  auto next = std::make_shared<MapView>(*view_);
+  TileEntry& entry = next->tiles[key];
+  entry.snapshot = snap;
+  next->snapshot_bytes += snap->memoryBytes();
+  enforceSnapshotBudget(*next, &key);
+  view_ = std::move(next);
+  return snap;
+}
+
+std::vector<std::pair<TileKey, const TileEntry*>> SemanticMapImpl::entriesIn(const MapView& v,
+                                                                              const Eigen::AlignedBox3d& box) const {
+  std::vector<std::pair<TileKey, const TileEntry*>> out;
+  const double s = grid_.tile_size_m();
+  const double x0 = std::floor(box.min().x() / s), x1 = std::floor(box.max().x() / s);
+  const double y0 = std::floor(box.min().y() / s), y1 = std::floor(box.max().y() / s);
+  const double keys = (x1 - x0 + 1) * (y1 - y0 + 1);
+  if (std::isfinite(keys) && keys <= double(v.tiles.size())) {
+    for (auto tx = static_cast<std::int64_t>(x0); tx <= static_cast<std::int64_t>(x1); ++tx)
+      for (auto ty = static_cast<std::int64_t>(y0); ty <= static_cast<std::int64_t>(y1); ++ty) {
+        if (tx < INT32_MIN || tx > INT32_MAX || ty < INT32_MIN || ty > INT32_MAX) continue;
+        const TileKey k{static_cast<std::int32_t>(tx), static_cast<std::int32_t>(ty)};
+        auto it = v.tiles.find(k);
+        if (it != v.tiles.end() && it->second.bounds_enu.intersects(box)) out.emplace_back(k, &it->second);
+      }
+  } else {
+    for (const auto& [k, e] : v.tiles)
+      if (e.bounds_enu.intersects(box)) out.emplace_back(k, &e);
+  }
+  std::sort(out.begin(), out.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  return out;
 }
 
 LeafMask SemanticMapImpl::maskOf(ClassId node) const {
@@ -423,66 +532,74 @@ std::vector<VoxelHit> SemanticMapImpl::nearest(const NearestQuery& q) const {
   if (!(q.min_confidence >= 0 && q.min_confidence <= 1))
     throw Error(ErrorKind::kInvalidArgument, "min_confidence", "must be in [0, 1]");
   const LeafMask mask = maskOf(q.cls);
-  std::shared_lock state(state_mutex_);
+  const auto leaf_bits = static_cast<std::uint16_t>(mask.to_ulong());
+  const auto v = view();
   const Eigen::Vector3d r = Eigen::Vector3d::Constant(q.max_distance_m);
-  std::vector<std::pair<double, StoredTile>> tiles;
-  for (auto& t : tilesIn(Eigen::AlignedBox3d(q.at_enu - r, q.at_enu + r)))
-    tiles.emplace_back(t.bounds_enu.exteriorDistance(q.at_enu), std::move(t));
-  std::sort(tiles.begin(), tiles.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  std::vector<std::pair<double, std::pair<TileKey, const TileEntry*>>> tiles;
+  for (const auto& e : entriesIn(*v, Eigen::AlignedBox3d(q.at_enu - r, q.at_enu + r)))
+    tiles.emplace_back(e.second->bounds_enu.exteriorDistance(q.at_enu), e);
+  std::stable_sort(tiles.begin(), tiles.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
 
   struct Candidate {
     double d;
-    IndexedVoxel v;
+    VoxelIndex index;
+    const SnapshotVoxel* voxel;
   };
   std::vector<Candidate> best;  // sorted, at most k
   const auto k = static_cast<std::size_t>(q.k);
-  for (const auto& [tile_distance, row] : tiles) {
-    const double bound = best.size() < k ? q.max_distance_m : best.back().d;
-    if (tile_distance > bound) break;
-    const auto t = tile(row.key);
-    if (!t) continue;
-    const auto idx = t->index(num_classes_);
-    const Eigen::Vector3f local = (q.at_enu - t->origin()).cast<float>();
-    for (std::size_t c = 0; c < num_classes_; ++c) {
-      if (!mask[c] || idx->trees[c].empty()) continue;
-      const auto& voxels = idx->voxels[c];
-      std::function<bool(std::uint32_t)> accept;
-      if (q.min_confidence > 0)
-        accept = [&](std::uint32_t i) { return confidenceOf(voxels[i].belief(), mask, num_classes_) >= q.min_confidence; };
-      const double bound_now = best.size() < k ? q.max_distance_m : best.back().d;
-      for (const auto& [i, d2] : idx->trees[c].nearest(local, k, static_cast<float>(bound_now), accept)) {
-        // Distances in double from the exact voxel centre (the KD-tree's float is only a filter).
-        const double d = (grid_.centre(voxels[i].index) - q.at_enu).norm();
-        if (d > q.max_distance_m) continue;
-        best.push_back({d, voxels[i]});
+  auto bound = [&] { return best.size() < k ? q.max_distance_m : best.back().d; };
+  std::vector<std::shared_ptr<const TileSnapshot>> held;  // keeps candidates' records alive
+  std::vector<std::pair<double, const SnapshotBlock*>> blocks;
+  for (const auto& [tile_distance, entry] : tiles) {
+    if (tile_distance > bound()) break;
+    auto snap = snapshotOf(entry.first, *entry.second);
+    if (!snap) continue;
+    blocks.clear();
+    for (const auto& b : snap->blocks())
+      if (b->leaf_mask & leaf_bits) {
+        const double d = snap->blockBox(*b).exteriorDistance(q.at_enu);
+        if (d <= bound()) blocks.emplace_back(d, b.get());
       }
-      std::sort(best.begin(), best.end(), [](const Candidate& a, const Candidate& b) {
-        return a.d < b.d || (a.d == b.d && VoxelGrid::pack(a.v.index) < VoxelGrid::pack(b.v.index));
-      });
-      if (best.size() > k) best.resize(k);
+    std::sort(blocks.begin(), blocks.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    for (const auto& [block_distance, b] : blocks) {
+      if (block_distance > bound()) break;
+      for (const SnapshotVoxel& sv : b->voxels) {
+        if (!(leaf_bits & (1u << sv.best))) continue;
+        const VoxelIndex g = snap->globalIndex(sv);
+        const double d = (grid_.centre(g) - q.at_enu).norm();
+        if (d > bound()) continue;
+        if (q.min_confidence > 0 && confidenceOf(sv.belief, mask, num_classes_) < q.min_confidence) continue;
+        const Candidate c{d, g, &sv};
+        auto at = std::upper_bound(best.begin(), best.end(), c, [](const Candidate& a, const Candidate& b) {
+          return a.d < b.d || (a.d == b.d && VoxelGrid::pack(a.index) < VoxelGrid::pack(b.index));
+        });
+        best.insert(at, c);
+        if (best.size() > k) best.pop_back();
+      }
     }
+    held.push_back(std::move(snap));
   }
   std::vector<VoxelHit> hits;
   hits.reserve(best.size());
-  for (const auto& c : best) hits.push_back(hitOf(c.v.index, c.v.belief(), mask, c.d));
+  for (const auto& c : best) hits.push_back(hitOf(c.index, c.voxel->belief, mask, c.d));
   return hits;
 }
 
 void SemanticMapImpl::forEachVoxel(const Eigen::AlignedBox3d& box_enu,
                                    const std::function<void(const MapVoxel&)>& visit) const {
   const Eigen::AlignedBox3d box = box_enu.isEmpty() ? everywhere() : box_enu;
-  std::shared_lock state(state_mutex_);
-  auto rows = tilesIn(box);
-  std::sort(rows.begin(), rows.end(), [](const StoredTile& a, const StoredTile& b) { return a.key < b.key; });
-  for (const auto& row : rows) {
-    const auto t = tile(row.key);
-    if (!t) continue;
-    const auto idx = t->index(num_classes_);
-    for (const auto& voxels : idx->voxels)
-      for (const auto& v : voxels) {
-        const Eigen::Vector3d c = grid_.centre(v.index);
-        if (box.contains(c)) visit(MapVoxel{v.index, c, v.belief(), v.occupancy()});
+  const auto v = view();
+  for (const auto& [key, entry] : entriesIn(*v, box)) {
+    const auto snap = snapshotOf(key, *entry);
+    if (!snap) continue;
+    for (const auto& b : snap->blocks()) {
+      if (!snap->blockBox(*b).intersects(box)) continue;
+      for (const SnapshotVoxel& sv : b->voxels) {
+        const VoxelIndex g = snap->globalIndex(sv);
+        const Eigen::Vector3d c = grid_.centre(g);
+        if (box.contains(c)) visit(MapVoxel{g, c, sv.belief, sv.occupancy()});
       }
+    }
   }
 }
 
@@ -517,18 +634,17 @@ PlaceDescription SemanticMapImpl::describe(const Eigen::Vector3d& at, double rad
   if (!(options.min_fraction >= 0 && options.min_fraction <= 1) || options.max_classes == 0)
     throw Error(ErrorKind::kInvalidArgument, "min_fraction / max_classes", "must be in [0,1] / positive");
   std::vector<std::int64_t> counts(classes_.size(), 0);  // by the most specific supported class
-  {
-    std::shared_lock state(state_mutex_);
-    const Eigen::Vector3d r = Eigen::Vector3d::Constant(radius_m);
-    for (const auto& row : tilesIn(Eigen::AlignedBox3d(at - r, at + r))) {
-      const auto t = tile(row.key);
-      if (!t) continue;
-      const auto idx = t->index(num_classes_);
-      const Eigen::Vector3f local = (at - t->origin()).cast<float>();
-      for (std::size_t c = 0; c < num_classes_; ++c)
-        idx->trees[c].radius(local, static_cast<float>(radius_m), [&](std::uint32_t i, float) {
-          ++counts[specificClass(idx->voxels[c][i].belief(), classes_).value];
-        });
+  const Eigen::Vector3d r = Eigen::Vector3d::Constant(radius_m);
+  const Eigen::AlignedBox3d box(at - r, at + r);
+  const double r2 = radius_m * radius_m;
+  const auto v = view();
+  for (const auto& [key, entry] : entriesIn(*v, box)) {
+    const auto snap = snapshotOf(key, *entry);
+    if (!snap) continue;
+    for (const auto& b : snap->blocks()) {
+      if (snap->blockBox(*b).exteriorDistance(at) > radius_m) continue;
+      for (const SnapshotVoxel& sv : b->voxels)
+        if ((snap->centre(sv) - at).squaredNorm() <= r2 && sv.specific < counts.size()) ++counts[sv.specific];
     }
   }
   PlaceDescription d;
@@ -548,13 +664,16 @@ PlaceDescription SemanticMapImpl::describe(const Eigen::Vector3d& at, double rad
 std::optional<VoxelHit> SemanticMapImpl::voxelAt(const Eigen::Vector3d& enu) const {
   VoxelIndex g;
   if (!grid_.indexOf(enu, &g)) return std::nullopt;
-  std::shared_lock state(state_mutex_);
-  const auto t = tile(grid_.tileOf(g));
-  if (!t) return std::nullopt;
-  const SemanticOcTreeNode* node = t->tree().search(grid_.localKey(g, t->key()));
-  if (!node || !node->belief().observed() || !t->tree().isNodeOccupied(node)) return std::nullopt;
-  const LeafMask own = maskOf(specificClass(node->belief(), classes_));
-  return hitOf(g, node->belief(), own, (grid_.centre(g) - enu).norm());
+  const auto v = view();
+  const TileKey key = grid_.tileOf(g);
+  auto it = v->tiles.find(key);
+  if (it == v->tiles.end()) return std::nullopt;
+  const auto snap = snapshotOf(key, it->second);
+  if (!snap) return std::nullopt;
+  const SnapshotVoxel* sv = snap->find(g);
+  if (!sv) return std::nullopt;
+  const LeafMask own = maskOf(ClassId(sv->specific));
+  return hitOf(g, sv->belief, own, (grid_.centre(g) - enu).norm());
 }
 
 Costmap SemanticMapImpl::costmap(const CostmapRequest& req) const {
@@ -609,7 +728,7 @@ MapInfo SemanticMapImpl::info() const {
   mi.model_id = options_.model_id;
   mi.schema_version = store_->meta().schema_version;
   std::vector<std::int64_t> counts(classes_.size(), 0);
-  std::shared_lock state(state_mutex_);
+  const auto v = view();
   std::vector<StoredTile> rows;
   {
     std::lock_guard db(reader_db_mutex_);
@@ -618,23 +737,23 @@ MapInfo SemanticMapImpl::info() const {
     rows = store_->allTiles();
   }
   for (const auto& row : rows) {
+    auto it = v->tiles.find(row.key);
+    if (it == v->tiles.end()) continue;  // committed after this view
     ++mi.tiles;
-    mi.bounds_enu.extend(row.bounds_enu);
+    mi.bounds_enu.extend(it->second.bounds_enu);
     std::vector<std::int64_t> c;
-    if (auto t = cachedTile(row.key)) {
-      c = t->classCounts(classes_);
+    if (it->second.snapshot) {
+      c = it->second.snapshot->classCounts();
     } else if (row.applied_seq >= row.last_frame_seq && !row.stats.empty()) {
       c = Tile::parseStats(row.stats);
-    } else if (auto t2 = tile(row.key)) {
-      c = t2->classCounts(classes_);
+    } else if (auto snap = snapshotOf(row.key, it->second)) {
+      c = snap->classCounts();
     }
     for (std::size_t i = 0; i < std::min(c.size(), counts.size()); ++i) counts[i] += c[i];
   }
-  {
-    std::lock_guard c(cache_mutex_);
-    mi.loaded_tiles = static_cast<std::int64_t>(cache_.size());
-    mi.loaded_bytes = static_cast<std::int64_t>(cached_bytes_);
-  }
+  for (const auto& [k, e] : v->tiles) mi.loaded_tiles += e.snapshot ? 1 : 0;
+  mi.writer_bytes = static_cast<std::int64_t>(writer_bytes_estimate_.load());
+  mi.loaded_bytes = static_cast<std::int64_t>(v->snapshot_bytes) + mi.writer_bytes;
   for (std::size_t i = 0; i < counts.size(); ++i) {
     mi.class_voxel_counts.emplace_back(classes_.info(ClassId(static_cast<std::uint8_t>(i))).name, counts[i]);
     mi.voxels += counts[i];

@@ -75,9 +75,12 @@ struct MapInfo {
   std::vector<RunInfo> runs;
   std::string model_id;
   int schema_version = 0;
-  /// Tiles in memory now and their estimated size (tree nodes + query index) [bytes].
+  /// Tiles whose query snapshot is in memory, and the estimated size of everything the map
+  /// holds in memory (snapshots + the writer's trees) [bytes].
   std::int64_t loaded_tiles = 0;
   std::int64_t loaded_bytes = 0;
+  /// Of loaded_bytes: the trees the writer keeps for the tiles it fused into last [bytes].
+  std::int64_t writer_bytes = 0;
 };
 
 struct VoxelHit {

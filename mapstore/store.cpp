@@ -59,6 +59,9 @@ using Migration = std::function<void(sql::Database&)>;
 const std::vector<Migration>& migrations() {
   static const std::vector<Migration> m = {
       [](sql::Database& db) { db.exec(kSchemaV1); },
+      // 1 → 2: tile trees are stored as OctoMap node data only (tile.cpp, tree version 2).
+      // Frames are the source of truth: drop the old trees, tiles rebuild from frames.
+      [](sql::Database& db) { db.exec("UPDATE tiles SET tree=NULL, stats=NULL, applied_seq=0"); },
   };
   return m;
 }
@@ -403,7 +406,7 @@ std::vector<StoredTile> MapStore::allTiles() {
 }
 
 std::optional<StoredTile> MapStore::loadTile(const TileKey& key, std::int64_t up_to_seq,
-                                             std::vector<StoredFrame>* replay) {
+                                             std::vector<StoredFrame>* replay, bool from_frames) {
   sql::Transaction snapshot(*reader_, sql::Transaction::Kind::kRead);
   std::optional<StoredTile> tile;
   {
@@ -414,6 +417,11 @@ std::optional<StoredTile> MapStore::loadTile(const TileKey& key, std::int64_t up
       const auto s = q.getBlob(12), t = q.getBlob(13);
       tile->stats.assign(s.begin(), s.end());
       tile->tree.assign(t.begin(), t.end());
+      if (from_frames) {
+        tile->tree.clear();
+        tile->stats.clear();
+        tile->applied_seq = 0;
+      }
     }
   }
   if (tile && replay) {

@@ -1,7 +1,8 @@
 #pragma once
 // The SQLite file behind a SemanticMap: schema, migrations and every SQL statement.
 //
-// Schema (version 1):
+// Schema (version 2; version 1 differs only in the tile tree blob format, so migrating 1 → 2
+// empties every tile's tree and the tiles rebuild from their frames on first load):
 //   meta(key, value)                 magic, origin, resolution, tile size, class set, model,
 //                                    fusion rule, creation time (schema version = user_version)
 //   runs(id, source, model, started_utc)               provenance of each ingest; UNIQUE(source, model)
@@ -69,7 +70,7 @@ struct StoredFrame {
 
 class MapStore {
  public:
-  static constexpr int kSchemaVersion = 1;
+  static constexpr int kSchemaVersion = 2;
 
   /// Opens `path`; creates and initialises it from `create_meta` when the file is missing or
   /// an empty database (create_meta == nullptr then throws kNotFound / kInvalidArgument).
@@ -111,8 +112,11 @@ class MapStore {
   /// All tiles, without blobs.
   std::vector<StoredTile> allTiles();
   /// In one read snapshot: the tile row with blobs (nullopt if unknown) and the frames with
-  /// seq in (tile.applied_seq, up_to_seq] touching it, in seq order.
-  std::optional<StoredTile> loadTile(const TileKey& key, std::int64_t up_to_seq, std::vector<StoredFrame>* replay);
+  /// seq in (tile.applied_seq, up_to_seq] touching it, in seq order. `from_frames`: ignore
+  /// the stored tree (returned empty, applied_seq 0) and return every frame up to up_to_seq,
+  /// to rebuild a tile whose tree is damaged.
+  std::optional<StoredTile> loadTile(const TileKey& key, std::int64_t up_to_seq, std::vector<StoredFrame>* replay,
+                                     bool from_frames = false);
   /// PRAGMA integrity_check == "ok" (on the reader connection).
   bool integrityOk(std::string* report = nullptr);
 

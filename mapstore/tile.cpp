@@ -10,7 +10,9 @@ namespace semmap {
 namespace {
 
 constexpr std::uint32_t kTreeMagic = 0x42544d53;  // "SMTB"
-constexpr std::uint32_t kTreeVersion = 1;
+// Version 2: payload is OctoMap's node data only (writeData). Version 1 blobs held a whole .ot
+// stream; store schema 2 discards them (tiles rebuild from their frames).
+constexpr std::uint32_t kTreeVersion = 2;
 
 std::uint64_t fnv1a(std::span<const std::uint8_t> bytes) {
   std::uint64_t h = 1469598103934665603ull;
@@ -34,20 +36,12 @@ std::pair<It, It> xRange(It begin, It end, int x0, int x1, Code code_of) {
 
 }  // namespace
 
-std::size_t TileIndex::memoryBytes() const {
-  std::size_t bytes = 0;
-  for (const auto& v : voxels) bytes += v.capacity() * sizeof(IndexedVoxel);
-  for (const auto& t : trees) bytes += t.memoryBytes();
-  return bytes;
-}
-
 Tile::Tile(std::int64_t id, TileKey key, const VoxelGrid& grid)
     : id_(id), key_(key), grid_(grid), origin_(grid.tileOrigin(key)),
       tree_(std::make_unique<SemanticOcTree>(grid.resolution_m())) {}
 
 void Tile::restore(std::span<const std::uint8_t> blob, const std::string& where) {
   tree_ = std::make_unique<SemanticOcTree>(grid_.resolution_m());
-  index_.reset();
   if (blob.empty()) return;
   constexpr std::size_t kHeader = 4 + 4 + 8 + 8;
   std::uint32_t magic = 0, version = 0;
@@ -72,10 +66,6 @@ void Tile::restore(std::span<const std::uint8_t> blob, const std::string& where)
 }
 
 std::vector<std::uint8_t> Tile::serialise() {
-  {
-    std::lock_guard lock(index_mutex_);
-    index_.reset();  // pruning deletes leaves the index points to
-  }
   tree_->updateInnerOccupancy();
   tree_->prune();
   std::ostringstream out;
@@ -93,14 +83,17 @@ std::vector<std::uint8_t> Tile::serialise() {
 }
 
 void Tile::apply(const FrameVoxels& frame, std::span<const std::uint64_t> free_voxels, const FusionParams& fusion,
-                 std::size_t num_classes, std::int64_t seq) {
+                 std::size_t num_classes, std::int64_t seq, std::vector<Change>* changed) {
   const int n = grid_.voxelsPerTile();
   const int x0 = key_.tx * n, x1 = x0 + n;
   const int y0 = key_.ty * n, y1 = y0 + n;
   auto [fb, fe] = xRange(free_voxels.begin(), free_voxels.end(), x0, x1, [](std::uint64_t c) { return c; });
   for (auto it = fb; it != fe; ++it) {
     const VoxelIndex g = VoxelGrid::unpack(*it);
-    if (g.y() >= y0 && g.y() < y1) tree_->integrateMiss(grid_.localKey(g, key_));
+    if (g.y() < y0 || g.y() >= y1) continue;
+    const SemanticOcTreeNode* node = tree_->integrateMiss(grid_.localKey(g, key_));
+    // A miss never labels a voxel: only voxels that carry a class can change what queries see.
+    if (changed && node->belief().observed()) changed->push_back({g, node});
   }
   auto [vb, ve] = xRange(frame.voxels.begin(), frame.voxels.end(), x0, x1,
                          [](const VoxelObservation& v) { return VoxelGrid::pack(v.index); });
@@ -109,19 +102,22 @@ void Tile::apply(const FrameVoxels& frame, std::span<const std::uint64_t> free_v
   for (auto it = vb; it != ve; ++it) {
     if (it->index.y() < y0 || it->index.y() >= y1) continue;
     it->posterior(post);
-    tree_->integrateHit(grid_.localKey(it->index, key_), fusion, post);
+    const SemanticOcTreeNode* node = tree_->integrateHit(grid_.localKey(it->index, key_), fusion, post);
+    if (changed) changed->push_back({it->index, node});
   }
   applied_seq_ = std::max(applied_seq_, seq);
   dirty_ = true;
-  std::lock_guard lock(index_mutex_);
-  index_.reset();
+}
+
+bool Tile::isLabelled(const SemanticOcTreeNode& node) const {
+  return node.belief().observed() && tree_->isNodeOccupied(node);
 }
 
 void Tile::forEachLabelled(const std::function<void(const VoxelIndex&, const SemanticOcTreeNode&)>& visit) const {
   const unsigned max_depth = tree_->getTreeDepth();
   for (auto it = tree_->begin_leafs(), end = tree_->end_leafs(); it != end; ++it) {
     const SemanticOcTreeNode& node = *it;
-    if (!node.belief().observed() || !tree_->isNodeOccupied(node)) continue;
+    if (!isLabelled(node)) continue;
     if (it.getDepth() == max_depth) {
       visit(grid_.globalIndex(it.getKey(), key_), node);
       continue;
@@ -139,32 +135,9 @@ void Tile::forEachLabelled(const std::function<void(const VoxelIndex&, const Sem
   }
 }
 
-std::shared_ptr<const TileIndex> Tile::index(std::size_t num_classes) const {
-  std::lock_guard lock(index_mutex_);
-  if (index_) return index_;
-  auto idx = std::make_shared<TileIndex>();
-  idx->voxels.resize(num_classes);
-  forEachLabelled([&](const VoxelIndex& g, const SemanticOcTreeNode& node) {
-    const ClassId c = node.belief().best();
-    if (c.value < num_classes)
-      idx->voxels[c.value].push_back({g, &node});
-  });
-  idx->trees.reserve(num_classes);
-  for (const auto& vs : idx->voxels) {
-    std::vector<Eigen::Vector3f> local;
-    local.reserve(vs.size());
-    for (const auto& v : vs) local.push_back((grid_.centre(v.index) - origin_).cast<float>());
-    idx->trees.emplace_back(std::move(local));
-  }
-  index_ = idx;
-  return index_;
-}
-
 std::vector<std::int64_t> Tile::classCounts(const ClassSet& classes) const {
   std::vector<std::int64_t> counts(classes.size(), 0);
-  const auto idx = index(classes.numLeaves());
-  for (const auto& voxels : idx->voxels)
-    for (const auto& v : voxels) ++counts[specificClass(v.belief(), classes).value];
+  forEachLabelled([&](const VoxelIndex&, const SemanticOcTreeNode& node) { ++counts[specificClass(node.belief(), classes).value]; });
   return counts;
 }
 
@@ -182,12 +155,12 @@ std::vector<std::int64_t> Tile::parseStats(std::span<const std::uint8_t> blob) {
 }
 
 std::size_t Tile::memoryBytes() const {
-  // The tree's node count times node size plus ~two child-array slots a node (surfaces fill
-  // about half of each 8-slot array); exact memoryUsage() walks the tree and is too slow here.
-  std::size_t bytes = sizeof(Tile) + tree_->size() * (sizeof(SemanticOcTreeNode) + 2 * sizeof(void*));
-  std::lock_guard lock(index_mutex_);
-  if (index_) bytes += index_->memoryBytes();
-  return bytes;
+  // Per node: the node and its malloc header (48 B) plus, for the ~1 in 4 nodes that are inner
+  // nodes of a surface-like tree, an 8-pointer child array and its header (80 B): ~74 B a node,
+  // as measured against glibc's heap counters on a 1 km drive (bench/mapstore_bench.cpp).
+  // The exact memoryUsage() walks the tree and is too slow to call after every frame.
+  constexpr std::size_t kBytesPerNode = 74;
+  return sizeof(Tile) + tree_->size() * kBytesPerNode;
 }
 
 }  // namespace semmap

@@ -1,42 +1,24 @@
 #pragma once
-// One square tile of the map: its SemanticOcTree (tile-local float coordinates), the frame
-// watermark it is valid up to, and a per-class voxel index for queries.
+// One square tile of the map as the writer holds it: its SemanticOcTree (tile-local float
+// coordinates) and the frame watermark it is valid up to.
 //
-// Concurrency: a Tile is mutated only by the map's single writer while it holds the map's
-// state lock exclusively; readers hold it shared. The index is rebuilt lazily by the first
-// reader that needs it after a change (guarded by the tile's own mutex).
+// Concurrency: a Tile belongs to the map's single writer (or to the one reader that loads it
+// to build a snapshot, then drops it). Queries never read a Tile: they read its immutable
+// TileSnapshot (tile_snapshot.hpp), which the writer republishes after every frame.
 #include <Eigen/Core>
 #include <cstdint>
 #include <memory>
-#include <mutex>
+#include <functional>
+#include <string>
 #include <span>
 #include <vector>
 
 #include "mapstore/frame_voxels.hpp"
 #include "mapstore/fusion.hpp"
-#include "mapstore/kd_tree.hpp"
 #include "mapstore/semantic_octree.hpp"
 #include "mapstore/voxel_grid.hpp"
 
 namespace semmap {
-
-/// A labelled, occupied voxel as queries see it: 20 bytes. `node` points into the tile's tree
-/// and stays valid as long as the index does (any change to the tree drops the index, and
-/// changes happen only under the map's exclusive lock, which no reader holds).
-struct IndexedVoxel {
-  VoxelIndex index;  // global voxel index
-  const SemanticOcTreeNode* node = nullptr;
-  const ClassBelief& belief() const { return node->belief(); }
-  float occupancy() const { return static_cast<float>(node->getOccupancy()); }
-};
-
-/// Per leaf class: the tile's labelled voxels whose arg-max is that class, and a KD-tree over
-/// their centres (tile-local, float).
-struct TileIndex {
-  std::vector<std::vector<IndexedVoxel>> voxels;  // [leaf]
-  std::vector<KdTree3f> trees;                    // [leaf], same order
-  std::size_t memoryBytes() const;
-};
 
 class Tile {
  public:
@@ -51,27 +33,38 @@ class Tile {
   std::vector<std::uint8_t> statsBlob(const ClassSet& classes) const;
   static std::vector<std::int64_t> parseStats(std::span<const std::uint8_t> blob);
 
+  /// A voxel the last apply() changed: its global index and its full-depth leaf now. The
+  /// pointer stays valid until the tree is next pruned (serialise) or restored.
+  struct Change {
+    VoxelIndex index;
+    const SemanticOcTreeNode* node;
+  };
+
   /// Applies a frame's changes inside this tile: misses on its free voxels (sorted pack
   /// codes, any tile), then one hit + class observation on each of its occupied voxels.
+  /// Appends every voxel it changed that carries a class to *changed (when given), each once
+  /// (free space that was never labelled is left out: it cannot change what queries see).
   void apply(const FrameVoxels& frame, std::span<const std::uint64_t> free_voxels, const FusionParams& fusion,
-             std::size_t num_classes, std::int64_t seq);
+             std::size_t num_classes, std::int64_t seq, std::vector<Change>* changed = nullptr);
 
-  /// The query index, rebuilt if the tree changed since it was last built.
-  std::shared_ptr<const TileIndex> index(std::size_t num_classes) const;
-  /// Visits every labelled occupied leaf voxel (global index, node).
+  /// True when the voxel counts as labelled: observed and occupied.
+  bool isLabelled(const SemanticOcTreeNode& node) const;
+  /// Visits every labelled occupied leaf voxel (global index, node); pruned blocks voxel by voxel.
   void forEachLabelled(const std::function<void(const VoxelIndex&, const SemanticOcTreeNode&)>& visit) const;
   /// Counts of labelled occupied voxels by the most specific class their belief supports
-  /// (specificClass), indexed by class node id (classes.size() entries).
+  /// (specificClass), indexed by class node id (classes.size() entries). Walks the tree.
   std::vector<std::int64_t> classCounts(const ClassSet& classes) const;
 
   std::int64_t id() const { return id_; }
   const TileKey& key() const { return key_; }
+  const VoxelGrid& grid() const { return grid_; }
   const Eigen::Vector3d& origin() const { return origin_; }
   const SemanticOcTree& tree() const { return *tree_; }
   std::int64_t appliedSeq() const { return applied_seq_; }
   void setAppliedSeq(std::int64_t seq) { applied_seq_ = seq; }
   bool dirty() const { return dirty_; }
   void markClean() { dirty_ = false; }
+  /// Estimated size of the tree in memory [bytes].
   std::size_t memoryBytes() const;
 
  private:
@@ -82,8 +75,6 @@ class Tile {
   std::unique_ptr<SemanticOcTree> tree_;
   std::int64_t applied_seq_ = 0;
   bool dirty_ = false;
-  mutable std::mutex index_mutex_;
-  mutable std::shared_ptr<const TileIndex> index_;  // null when stale
 };
 
 }  // namespace semmap

@@ -6,12 +6,12 @@ target_sources(semmap_mapstore_tests PRIVATE
   fusion_test.cpp
   georef_test.cpp
   json_test.cpp
-  kd_tree_test.cpp
   regions_test.cpp
   semantic_map_test.cpp
   semantic_octree_test.cpp
   sqlite_test.cpp
   store_test.cpp
   tile_test.cpp
+  tile_snapshot_test.cpp
   voxel_grid_test.cpp
 )

@@ -10,6 +10,7 @@
 #include <thread>
 
 #include "mapstore/sqlite.hpp"
+#include "mapstore/store.hpp"
 #include "pipeline/error.hpp"
 #include "tests/common/test_data.hpp"
 #include "tests/mapstore/street_scene.hpp"
@@ -72,7 +73,7 @@ TEST(SemanticMap, CreatesAndReportsInfo) {
   ASSERT_EQ(info.runs.size(), 1u);
   EXPECT_EQ(info.runs[0].source, "street");
   EXPECT_EQ(info.runs[0].frames, info.frames);
-  EXPECT_EQ(info.schema_version, 1);
+  EXPECT_EQ(info.schema_version, MapStore::kSchemaVersion);
   EXPECT_FALSE(info.bounds_enu.isEmpty());
   EXPECT_EQ(map->integrityCheck(), "ok");
 }
@@ -364,6 +365,88 @@ TEST(SemanticMap, ConcurrentReadersSeeOnlyCommittedFrames) {
   EXPECT_EQ(failures.load(), 0);
   EXPECT_GT(reads.load(), 0);
   EXPECT_EQ(map->info().frames, static_cast<std::int64_t>(scene.frames()));
+}
+
+/// A scan of two points, `separation_m` apart along x (in two tiles when it exceeds a tile).
+LabelledScan twoPointScan(std::int64_t stamp, double separation_m, int cls, std::size_t num_classes) {
+  LabelledScan s;
+  s.stamp_ns = stamp;
+  s.frame_id = std::to_string(stamp);
+  s.points_lidar = PointMatrix::Zero(2, s.points_lidar.cols());
+  s.points_lidar(0, 0) = 2.0f;
+  s.points_lidar(1, 0) = static_cast<float>(2.0 + separation_m);
+  s.source_index = {0, 1};
+  s.class_id = {ClassId(static_cast<std::uint8_t>(cls)), ClassId(static_cast<std::uint8_t>(cls))};
+  s.posterior = Eigen::MatrixXf::Zero(2, static_cast<Eigen::Index>(num_classes));
+  s.posterior.col(cls).setOnes();
+  s.segment_id = {-1, -1};
+  return s;
+}
+
+TEST(SemanticMap, EveryQuerySeesAFrameInAllItsTilesOrInNone) {
+  auto map = SemanticMap::open(freshPath("atomic"), optionsAt({51.0, -1.0, 0.0}));
+  const auto run = map->beginRun("two", "truth");
+  const Eigen::AlignedBox3d all(Eigen::Vector3d(-100, -100, -10), Eigen::Vector3d(100, 100, 20));
+  std::atomic<bool> done{false};
+  std::atomic<int> reads{0}, torn{0};
+  auto reader = [&] {
+    while (!done) {
+      const auto hits = map->box({all, std::nullopt, 0.0, 100, 0});
+      if (hits.size() == 2 && hits[0].observations != hits[1].observations) ++torn;
+      if (hits.size() == 1) ++torn;
+      ++reads;
+    }
+  };
+  std::thread r1(reader), r2(reader);
+  Pose pose;
+  pose.source = "test";
+  for (int i = 1; i <= 150; ++i)
+    ASSERT_TRUE(map->integrate(run, twoPointScan(i, 40.0, 2, map->classes().numLeaves()), pose));
+  done = true;
+  r1.join();
+  r2.join();
+  EXPECT_EQ(torn.load(), 0);
+  EXPECT_GT(reads.load(), 10);
+  const auto hits = map->box({all, std::nullopt, 0.0, 100, 0});
+  ASSERT_EQ(hits.size(), 2u);
+  EXPECT_EQ(hits[0].observations, 150u);
+}
+
+TEST(SemanticMap, DamagedTileTreesAndOldSchemasRebuildFromTheFrames) {
+  test::StreetScene scene(shortStreet());
+  const std::string path = freshPath("rebuild");
+  const Eigen::AlignedBox3d all(Eigen::Vector3d(-100, -100, -10), Eigen::Vector3d(100, 100, 20));
+  std::vector<VoxelHit> before;
+  {
+    auto map = SemanticMap::open(path, optionsAt(scene.params().origin));
+    ingest(*map, map->beginRun("street", "noisy"), scene);
+    map->flush();
+    before = map->box({all, std::nullopt, 0.0, 1000000, 0});
+  }
+  ASSERT_GT(before.size(), 100u);
+  auto same = [&](const SemanticMap& m) {
+    const auto after = m.box({all, std::nullopt, 0.0, 1000000, 0});
+    ASSERT_EQ(after.size(), before.size());
+    for (std::size_t i = 0; i < after.size(); ++i) {
+      ASSERT_EQ(after[i].enu, before[i].enu);
+      ASSERT_EQ(after[i].cls, before[i].cls);
+      ASSERT_EQ(after[i].observations, before[i].observations);
+    }
+  };
+  {
+    // Flip bytes in the middle of every stored tree: the checksum catches it, frames rebuild it.
+    sql::Database db(path, sql::Database::Mode::kReadWrite);
+    db.exec("UPDATE tiles SET tree = substr(tree, 1, 40) || zeroblob(16) || substr(tree, 57) WHERE length(tree) > 80");
+  }
+  same(*SemanticMap::open(path, MapOptions{}));
+  {
+    // A schema-1 map (its trees were whole .ot streams): migrated, trees dropped and rebuilt.
+    sql::Database db(path, sql::Database::Mode::kReadWrite);
+    db.exec("UPDATE tiles SET tree = zeroblob(64); PRAGMA user_version=1");
+  }
+  auto migrated = SemanticMap::open(path, MapOptions{});
+  EXPECT_EQ(migrated->info().schema_version, MapStore::kSchemaVersion);
+  same(*migrated);
 }
 
 TEST(SemanticMap, TilesThirtyKilometresOutKeepCentimetres) {

@@ -35,8 +35,6 @@ TEST(Tile, AppliesOnlyItsOwnVoxels) {
     ++n;
   });
   EXPECT_EQ(n, 2u);
-  const auto idx = t.index(10);
-  EXPECT_EQ(idx->voxels[3].size(), 2u);
   EXPECT_EQ(t.classCounts(ClassSet::defaultSet())[3], 2);
 }
 
@@ -63,6 +61,35 @@ TEST(Tile, SerialiseRestoreRoundTripsAndDetectsDamage) {
   EXPECT_THROW(back.restore(truncated, "t"), Error);
   back.restore({}, "empty");
   EXPECT_EQ(back.tree().size(), 0u);
+}
+
+TEST(Tile, ReportsEveryVoxelItChangesOnce) {
+  const VoxelGrid grid(0.1, 6.4);
+  Tile t(1, {0, 0}, grid);
+  std::vector<Tile::Change> changed;
+  t.apply(frameWith({{1, 1, 0}, {2, 1, 0}, {64, 0, 0}}, 3), {}, FusionParams{}, 10, 1, &changed);
+  ASSERT_EQ(changed.size(), 2u);  // the third voxel belongs to the next tile
+  EXPECT_EQ(changed[0].index, VoxelIndex(1, 1, 0));
+  EXPECT_TRUE(t.isLabelled(*changed[1].node));
+  changed.clear();
+  const std::vector<std::uint64_t> free = {VoxelGrid::pack({1, 1, 0}), VoxelGrid::pack({9, 9, 9})};
+  t.apply(FrameVoxels{}, free, FusionParams{}, 10, 2, &changed);
+  ASSERT_EQ(changed.size(), 1u);  // (9,9,9) was never labelled: not a change queries can see
+  EXPECT_EQ(changed[0].index, VoxelIndex(1, 1, 0));
+}
+
+TEST(Tile, RejectsTreesOfAnOlderFormat) {
+  const VoxelGrid grid(0.1, 6.4);
+  Tile t(1, {0, 0}, grid);
+  t.apply(frameWith({{1, 1, 0}}, 3), {}, FusionParams{}, 10, 1);
+  auto blob = t.serialise();
+  blob[4] = 1;  // tree version 1: a whole .ot stream, not node data
+  try {
+    t.restore(blob, "tile (0,0)");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::kUnsupported);
+  }
 }
 
 TEST(Tile, FreeSpaceMissesClearEndpoints) {

@@ -1,0 +1,120 @@
+#include "mapstore/tile_snapshot.hpp"
+
+#include <gtest/gtest.h>
+
+#include <random>
+#include <set>
+
+namespace semmap {
+namespace {
+
+FrameVoxels frameWith(std::vector<std::pair<VoxelIndex, int>> voxels) {
+  FrameVoxels f;
+  std::sort(voxels.begin(), voxels.end(),
+            [](const auto& a, const auto& b) { return VoxelGrid::pack(a.first) < VoxelGrid::pack(b.first); });
+  for (const auto& [g, cls] : voxels) {
+    VoxelObservation v;
+    v.index = g;
+    v.points = 1;
+    v.cls[0] = static_cast<std::uint8_t>(cls);
+    v.prob[0] = 230;
+    f.voxels.push_back(v);
+  }
+  return f;
+}
+
+/// The snapshot's voxels as (global pack code → best leaf, observations).
+std::map<std::uint64_t, std::pair<int, int>> contents(const TileSnapshot& s) {
+  std::map<std::uint64_t, std::pair<int, int>> out;
+  std::uint64_t last_block = 0;
+  bool first = true;
+  for (const auto& b : s.blocks()) {
+    EXPECT_TRUE(first || b->code > last_block) << "blocks out of order";
+    first = false;
+    last_block = b->code;
+    EXPECT_FALSE(b->voxels.empty());
+    for (std::size_t i = 0; i < b->voxels.size(); ++i) {
+      const SnapshotVoxel& v = b->voxels[i];
+      EXPECT_EQ(blockCode(v), b->code);
+      if (i) EXPECT_LT(b->voxels[i - 1].code(), v.code());
+      EXPECT_TRUE(b->leaf_mask & (1u << v.best));
+      out[VoxelGrid::pack(s.globalIndex(v))] = {v.best, v.belief.observations};
+    }
+  }
+  return out;
+}
+
+TEST(TileSnapshot, PatchingFrameByFrameEqualsBuildingFromTheTree) {
+  const VoxelGrid grid(0.1, 12.8);
+  const ClassSet& classes = ClassSet::defaultSet();
+  Tile tile(1, {-1, 2}, grid);
+  auto snap = TileSnapshot::fromTile(tile, classes);
+  EXPECT_EQ(snap->voxelCount(), 0u);
+  std::mt19937 rng(3);
+  std::uniform_int_distribution<int> x(-128, -1), y(256, 383), z(-40, 40), cls(0, 9);
+  for (int frame = 1; frame <= 12; ++frame) {
+    std::set<std::uint64_t> seen;
+    std::vector<std::pair<VoxelIndex, int>> voxels;
+    while (voxels.size() < 400) {
+      const VoxelIndex g(x(rng), y(rng), z(rng));
+      if (seen.insert(VoxelGrid::pack(g)).second) voxels.emplace_back(g, cls(rng));
+    }
+    std::vector<std::uint64_t> free;  // clear a few voxels every frame
+    for (int i = 0; i < 30; ++i) {
+      const VoxelIndex g(x(rng), y(rng), z(rng));
+      if (!seen.count(VoxelGrid::pack(g))) free.push_back(VoxelGrid::pack(g));
+    }
+    std::sort(free.begin(), free.end());
+    free.erase(std::unique(free.begin(), free.end()), free.end());
+    std::vector<Tile::Change> changed;
+    tile.apply(frameWith(voxels), free, FusionParams{}, classes.numLeaves(), frame, &changed);
+    std::vector<VoxelChange> changes;
+    for (const auto& c : changed) changes.push_back(TileSnapshot::changeOf(tile, c, classes));
+    const auto next = snap->patched(changes, classes);
+    const auto rebuilt = TileSnapshot::fromTile(tile, classes);
+    ASSERT_EQ(contents(*next), contents(*rebuilt)) << "frame " << frame;
+    EXPECT_EQ(next->classCounts(), rebuilt->classCounts());
+    EXPECT_EQ(next->classCounts(), tile.classCounts(classes));
+    EXPECT_EQ(next->voxelCount(), rebuilt->voxelCount());
+    snap = next;
+  }
+  EXPECT_GT(snap->voxelCount(), 3000u);
+}
+
+TEST(TileSnapshot, SharesUntouchedBlocksAndLeavesTheOldSnapshotAlone) {
+  const VoxelGrid grid(0.1, 12.8);
+  const ClassSet& classes = ClassSet::defaultSet();
+  Tile tile(1, {0, 0}, grid);
+  tile.apply(frameWith({{{1, 1, 0}, 3}, {{100, 100, 0}, 5}}), {}, FusionParams{}, classes.numLeaves(), 1);
+  const auto before = TileSnapshot::fromTile(tile, classes);
+  ASSERT_EQ(before->blocks().size(), 2u);
+  std::vector<Tile::Change> changed;
+  tile.apply(frameWith({{{2, 1, 0}, 3}}), {}, FusionParams{}, classes.numLeaves(), 2, &changed);
+  std::vector<VoxelChange> changes;
+  for (const auto& c : changed) changes.push_back(TileSnapshot::changeOf(tile, c, classes));
+  const auto after = before->patched(changes, classes);
+  EXPECT_EQ(before->voxelCount(), 2u);
+  EXPECT_EQ(after->voxelCount(), 3u);
+  EXPECT_NE(after->blocks()[0].get(), before->blocks()[0].get());  // touched: rebuilt
+  EXPECT_EQ(after->blocks()[1].get(), before->blocks()[1].get());  // untouched: shared
+}
+
+TEST(TileSnapshot, FindsVoxelsAndReportsTheirCellsInEnu) {
+  const VoxelGrid grid(0.1, 6.4);
+  const ClassSet& classes = ClassSet::defaultSet();
+  Tile tile(1, {3, -2}, grid);
+  const VoxelIndex g(3 * 64 + 5, -2 * 64 + 7, -3);
+  tile.apply(frameWith({{g, 8}}), {}, FusionParams{}, classes.numLeaves(), 1);
+  const auto s = TileSnapshot::fromTile(tile, classes);
+  const SnapshotVoxel* v = s->find(g);
+  ASSERT_NE(v, nullptr);
+  EXPECT_EQ(v->best, 8);
+  EXPECT_EQ(s->globalIndex(*v), g);
+  EXPECT_GT(v->occupancy(), 0.5f);
+  EXPECT_TRUE(s->blockBox(*s->blocks()[0]).contains(s->centre(*v)));
+  EXPECT_EQ(s->find(VoxelIndex(g.x() + 1, g.y(), g.z())), nullptr);
+  EXPECT_EQ(s->find(VoxelIndex(0, 0, 0)), nullptr);  // another tile
+}
+
+}  // namespace
+}  // namespace semmap
