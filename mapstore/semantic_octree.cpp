@@ -1,5 +1,8 @@
 #include "mapstore/semantic_octree.hpp"
 
+#include <cmath>
+#include <string>
+
 namespace semmap {
 
 std::istream& SemanticOcTreeNode::readData(std::istream& s) {
@@ -82,6 +85,34 @@ SemanticOcTreeNode* SemanticOcTree::integrateMiss(const octomap::OcTreeKey& key)
   SemanticOcTreeNode* leaf = leafAt(key);
   updateNodeLogOdds(leaf, prob_miss_log);
   return leaf;
+}
+
+namespace {
+
+bool readNodes(SemanticOcTree& tree, SemanticOcTreeNode* node, unsigned depth, std::istream& s, std::string* why) {
+  node->readData(s);
+  char children = 0;
+  s.read(&children, 1);
+  if (!s) return *why = "tree data ends early", false;
+  if (!std::isfinite(node->getLogOdds())) return *why = "a node's occupancy is not finite", false;
+  const auto bits = static_cast<unsigned char>(children);
+  if (bits != 0 && depth == tree.getTreeDepth()) return *why = "nodes nested deeper than the tree depth", false;
+  for (unsigned i = 0; i < 8; ++i)
+    if (bits & (1u << i))
+      if (!readNodes(tree, tree.createNodeChild(node, i), depth + 1, s, why)) return false;
+  return true;
+}
+
+}  // namespace
+
+bool SemanticOcTree::readDataChecked(std::istream& s, std::string* why) {
+  clear();
+  root = new SemanticOcTreeNode();
+  tree_size = 1;
+  size_changed = true;
+  if (readNodes(*this, root, 0, s, why)) return true;
+  clear();
+  return false;
 }
 
 SemanticOcTree::StaticMemberInitializer::StaticMemberInitializer() {

@@ -75,6 +75,12 @@ class SemanticOcTree : public octomap::OccupancyOcTreeBase<SemanticOcTreeNode> {
   /// The full-depth leaf at `key`, created (or expanded out of a pruned parent) if needed.
   SemanticOcTreeNode* leafAt(const octomap::OcTreeKey& key);
 
+  /// Reads node data as written by writeData() (OctoMap's format), replacing the tree, but
+  /// checked: no node deeper than the tree depth, every log-odds finite, no early end. OctoMap's
+  /// own readData() recurses without a depth limit and trusts the values, so a hostile blob
+  /// could overflow the stack. Returns false (tree left empty) and says why otherwise.
+  bool readDataChecked(std::istream& s, std::string* why);
+
  private:
   /// Registers the tree type with OctoMap's factory once per process (see ColorOcTree).
   class StaticMemberInitializer {

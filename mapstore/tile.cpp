@@ -61,8 +61,9 @@ void Tile::restore(std::span<const std::uint8_t> blob, const std::string& where)
   // Node data only (OctoMap's readData): the header's checks are ours, and OctoMap's own .ot
   // reader would print to stderr.
   std::istringstream in(std::string(reinterpret_cast<const char*>(payload.data()), payload.size()));
-  tree_->readData(in);
-  if (!in) throw Error(ErrorKind::kCorrupt, where, "tile tree data ends early");
+  std::string why;
+  if (!tree_->readDataChecked(in, &why)) throw Error(ErrorKind::kCorrupt, where, "tile tree: " + why);
+  if (in.peek() != std::char_traits<char>::eof()) throw Error(ErrorKind::kCorrupt, where, "tile tree: bytes after the tree");
 }
 
 std::vector<std::uint8_t> Tile::serialise() {

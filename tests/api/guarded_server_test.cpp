@@ -80,6 +80,9 @@ struct Attack {
   int status;
 };
 
+/// gtest prints a parameter in test listings and failures: the name, not the raw attack bytes.
+void PrintTo(const Attack& a, std::ostream* os) { *os << a.name; }
+
 class AttackTest : public ::testing::TestWithParam<Attack> {};
 
 TEST_P(AttackTest, IsRefusedWhileOthersAreStillServed) {

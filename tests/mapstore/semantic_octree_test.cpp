@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cstring>
+#include <limits>
 #include <memory>
 #include <sstream>
 
@@ -43,6 +45,37 @@ TEST(SemanticOcTree, SerialisationRoundTripsEveryPayload) {
     EXPECT_EQ(b->belief().observations, i % 3 == 0 ? 2 : 1);
   }
   EXPECT_FALSE(back->isNodeOccupied(back->search(keyAt(100, 100, 0))));
+}
+
+TEST(SemanticOcTree, CheckedReaderRoundTripsAndRefusesHostileData) {
+  SemanticOcTree tree(0.1);
+  for (int i = 0; i < 20; ++i) tree.integrateHit(keyAt(i, 2 * i, -i), FusionParams{}, onehot(i % 10));
+  std::stringstream good;
+  tree.writeData(good);
+  SemanticOcTree back(0.1);
+  std::string why;
+  ASSERT_TRUE(back.readDataChecked(good, &why)) << why;
+  EXPECT_EQ(back.size(), tree.size());
+  EXPECT_TRUE(*back.search(keyAt(7, 14, -7)) == *tree.search(keyAt(7, 14, -7)));
+
+  // A chain of 40 single children: deeper than any tree, and would recurse without bound.
+  const std::string node_data(4 + 2 + 16, '\0');
+  std::string deep;
+  for (int i = 0; i < 40; ++i) deep += node_data + '\x01';
+  std::istringstream deep_in(deep);
+  EXPECT_FALSE(back.readDataChecked(deep_in, &why));
+  EXPECT_NE(why.find("deeper"), std::string::npos) << why;
+  EXPECT_EQ(back.size(), 0u);
+  // Not-a-number occupancy.
+  std::string nan_node = node_data + '\0';
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  std::memcpy(nan_node.data(), &nan, 4);
+  std::istringstream nan_in(nan_node);
+  EXPECT_FALSE(back.readDataChecked(nan_in, &why));
+  EXPECT_NE(why.find("finite"), std::string::npos) << why;
+  // Cut short.
+  std::istringstream short_in(good.str().substr(0, good.str().size() / 2));
+  EXPECT_FALSE(back.readDataChecked(short_in, &why));
 }
 
 TEST(SemanticOcTree, PruningNeverMergesDifferentClasses) {
