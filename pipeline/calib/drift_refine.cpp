@@ -77,7 +77,6 @@ bool DriftRefineOptions::isValid(std::string* why) const {
     for (int k = 0; k < 6; ++k)
       if (!(b.range[k] >= 0.0) || (b.range[k] > 0.0 && !(b.step[k] > 0.0)))
         return fail("scans: ranges must be >= 0 and steps > 0 where a range is set");
-  if (!(max_pose_gap_s > 0.0) || !(sweep_period_s > 0.0)) return fail("max_pose_gap_s and sweep_period_s must be > 0");
   for (const auto& s : stages)
     if (!(s.rotation_step_deg > 0.0) || !(s.translation_step_m > 0.0) || s.max_moves < 1)
       return fail("stages: steps must be > 0 and max_moves >= 1");
@@ -108,10 +107,13 @@ PreparedFrames prepareEdgeFrames(const std::vector<Frame>& frames, const std::ve
                                  const EdgeAlignmentOptions& scoring, const std::vector<std::optional<SweepMotion>>& motion) {
   assert(frames.size() == T_reference.size());
   PreparedFrames out;
+  const auto& sweeps = !motion.empty() || !scoring.deskew
+                           ? motion
+                           : sweepMotions(frames, scoring.max_pose_gap_s, scoring.sweep_period_s);
   for (std::size_t i = 0; i < frames.size(); ++i) {
     const Frame& f = frames[i];
     if (!f.hasImage() || !f.hasScan() || !f.camera.isValid()) continue;
-    out.frames.push_back(prepareEdgeFrame(f, T_reference[i], scoring, i < motion.size() ? motion[i] : std::nullopt));
+    out.frames.push_back(prepareEdgeFrame(f, T_reference[i], scoring, i < sweeps.size() ? sweeps[i] : std::nullopt));
     out.T_reference.push_back(T_reference[i]);
   }
   return out;
@@ -191,9 +193,7 @@ DriftRefineResult refineExtrinsic(const std::vector<Frame>& frames, const std::v
   assert(options.isValid());
   assert(frames.size() == T_start.size());
   DriftRefineResult result;
-  const auto motion = options.deskew ? sweepMotions(frames, options.max_pose_gap_s, options.sweep_period_s)
-                                     : std::vector<std::optional<SweepMotion>>{};
-  const PreparedFrames at_start = prepareEdgeFrames(frames, T_start, options.scoring, motion);
+  const PreparedFrames at_start = prepareEdgeFrames(frames, T_start, options.scoring);
   assert(!at_start.frames.empty());
   result.initial_score = correctedScore(at_start, Eigen::Isometry3d::Identity());
   for (const ScanBlock& block : options.scans) {
@@ -203,7 +203,7 @@ DriftRefineResult refineExtrinsic(const std::vector<Frame>& frames, const std::v
   // Depth edges are selected again around the scanned estimate, so none are lost at the border.
   std::vector<Eigen::Isometry3d> current;
   for (const auto& T : T_start) current.push_back(result.correction * T);
-  const PreparedFrames prepared = prepareEdgeFrames(frames, current, options.scoring, motion);
+  const PreparedFrames prepared = prepareEdgeFrames(frames, current, options.scoring);
   Eigen::Isometry3d C = Eigen::Isometry3d::Identity();
   result.final_score = correctedScore(prepared, C);
   for (const DriftStage& stage : options.stages) {

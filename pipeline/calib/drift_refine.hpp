@@ -52,12 +52,6 @@ struct DriftRefineOptions {
   /// Part 2, coarse to fine: 0.25° / 2 cm, 0.1° / 1 cm, 0.05° / 5 mm.
   std::vector<DriftStage> stages = {{0.25, 0.02, 12}, {0.1, 0.01, 12}, {0.05, 0.005, 12}};
 
-  /// De-skew scans with the lidar's velocity from neighbouring frames' poses (when the frames
-  /// carry poses and stamps less than max_pose_gap_s apart), see SweepMotion.
-  bool deskew = true;
-  double max_pose_gap_s = 0.5;
-  double sweep_period_s = 0.1;
-
   static EdgeAlignmentOptions sharpScoring();
   static std::vector<ScanBlock> defaultScans();
   bool isValid(std::string* why = nullptr) const;
@@ -88,7 +82,8 @@ DriftRefineResult refineExtrinsic(const std::vector<Frame>& frames, const Eigen:
                                   const DriftRefineOptions& options = {});
 
 /// Frames prepared for scoring, each with its own reference extrinsic; frames without an image
-/// or scan are skipped (their entries are left out of both outputs).
+/// or scan are skipped (their entries are left out of both outputs). Scans are de-skewed with
+/// `motion` when given, else (scoring.deskew) with sweepMotions of the frames.
 struct PreparedFrames {
   std::vector<EdgeFrame> frames;
   std::vector<Eigen::Isometry3d> T_reference;

@@ -6,10 +6,17 @@
 // neighbours), normalised to [0,1] and spread by an inverse distance transform
 //     D(p) = α E(p) + (1 − α) max_q E(q) · γ^{d(p,q)},   d = chessboard distance [px],
 // so that a point near but not on an edge still scores, and the score is smooth in the
-// extrinsic. Laser side: points at depth discontinuities — within one scan line, a return whose
-// neighbour is farther by more than a threshold — weighted by the jump X = (Δr)^½ (only the near
-// side of a jump is an edge the camera sees). The score of an extrinsic T is the weighted mean
-// of D over those points projected with T; misaligned extrinsics score lower.
+// extrinsic. Laser side: points at depth discontinuities — a return whose neighbour along its
+// scan line, or in the adjacent laser at the same azimuth, is farther by more than a threshold —
+// weighted by the jump X = (Δr)^½ and by nearness (only the near side of a jump is an edge the
+// camera sees). The score of an extrinsic T is the weighted mean of D over those points projected
+// with T; misaligned extrinsics score lower.
+//
+// Steps between lasers matter: scan-line steps only mark vertical image edges, which leave the
+// tilt free to trade against the vertical offset. Each edge point is placed where the occluding
+// contour most likely is (part-way across the angular gap to its far neighbour), and scans are
+// de-skewed; both are systematic offsets of a pixel or two that, through the weak parallax of
+// far points, bias the translation by centimetres (docs/calibration.md, "Drift check").
 //
 // Why edges rather than mutual information (Pandey et al. 2012): the score needs no intensity
 // calibration of the lidar, and depth discontinuities are where camera edges are most reliable.
@@ -41,6 +48,25 @@ struct EdgeAlignmentOptions {
   /// Only clean step edges count: the returns on either side of a jump must continue their
   /// surfaces within this fraction of their range (0 = any jump counts).
   double clean_step_fraction = 0.05;
+  /// Each edge point is moved this fraction of the angular gap towards its farther neighbour
+  /// (0.5 = the expected position of the occluding contour if returns were points; 0 = at the
+  /// near return), along a ring and between rings. A beam is a spot, not a ray: a return still
+  /// comes from the near object while part of the spot hits it, which pushes the near return
+  /// outwards by about half the spot. Along a ring the spot is about as wide as the azimuth step,
+  /// so the two offsets cancel (0 measured best on KITTI; 0.25 / 0.5 added a 0.2–0.6° roll);
+  /// between lasers the spacing is several spots, and half of it remains.
+  double ring_gap_fraction = 0.0;
+  double laser_gap_fraction = 0.5;
+  /// Also use steps between vertically adjacent lasers (horizontal image edges).
+  bool vertical_edges = true;
+  /// Between lasers a step must be at least this many times the range change along either
+  /// continuing surface (rejects the ground, whose range grows steadily from beam to beam).
+  double vertical_step_contrast = 3.0;
+  /// Edge weights are √Δr · (reference_range_m / r)^range_weight_exponent: near edges pin the
+  /// translation (their parallax grows as 1/r), while a pixel-level bias of the edge positions
+  /// maps to a translation error growing with r — so near edges deserve more weight.
+  double range_weight_exponent = 1.0;
+  double reference_range_m = 10.0;
   /// Points nearer or farther than this are not used [m].
   double min_range_m = 2.0;
   double max_range_m = 50.0;
@@ -49,6 +75,13 @@ struct EdgeAlignmentOptions {
   /// Edge points are kept if they project inside the image grown by this fraction of its size
   /// with the frame's own extrinsic: perturbed extrinsics must still see them.
   double frustum_margin_fraction = 0.1;
+  /// Several frames of a drive (prepareEdgeFrames, drift_refine.hpp): de-skew each scan with the
+  /// lidar's velocity from its neighbours' poses, when the frames carry poses and stamps less than
+  /// max_pose_gap_s apart (see SweepMotion). Scoring skewed scans biases the translation along the
+  /// direction of travel: on KITTI raw at 2.5 m/s the forward optimum moved by ~2 cm.
+  bool deskew = true;
+  double max_pose_gap_s = 0.5;
+  double sweep_period_s = 0.1;
   ScanRingOptions rings;
 
   bool isValid(std::string* why = nullptr) const;
@@ -59,7 +92,7 @@ struct EdgeFrame {
   cv::Mat1f idt;                           // D at the downscaled resolution
   CameraModel camera;                      // scaled to idt's size
   std::vector<Eigen::Vector3f> points;     // lidar frame [m]
-  std::vector<float> weights;              // X = (Δr)^½
+  std::vector<float> weights;              // (Δr)^½ · (reference_range_m / r)^range_weight_exponent
   double weight_sum = 0.0;
 };
 

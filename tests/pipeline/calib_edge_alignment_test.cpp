@@ -19,6 +19,8 @@ struct PostScene {
   std::vector<Post> posts = {{5, 1.2, 0.3, 0.9}, {7, -1.0, 0.4, 0.8}, {9, 2.5, 0.5, 0.85}, {12, -3.0, 0.6, 0.75},
                              {6, -2.5, 0.25, 0.95}, {15, 0.5, 0.8, 0.7}};
   double wall_x = 25.0;
+  /// Vertical extent of the posts in the lidar frame [m] (the default reaches past the lidar's view).
+  double post_bottom_z = -1.7, post_top_z = 1.5;
 
   /// Range along the unit ray from `o`, and the grey level there.
   std::optional<std::pair<double, double>> cast(const Eigen::Vector3d& o, const Eigen::Vector3d& d) const {
@@ -27,7 +29,8 @@ struct PostScene {
     for (const auto& p : posts) {
       const double t = (p.x - o.x()) / d.x();
       const Eigen::Vector3d q = o + t * d;
-      if (t > 0 && std::abs(q.y() - p.y) <= p.half_width && q.z() > -1.7 && q.z() < 1.5 && (!best || t < best->first))
+      if (t > 0 && std::abs(q.y() - p.y) <= p.half_width && q.z() > post_bottom_z && q.z() < post_top_z &&
+          (!best || t < best->first))
         best = std::make_pair(t, p.grey);
     }
     if (!best) best = std::make_pair((wall_x - o.x()) / d.x(), 0.25);
@@ -123,6 +126,98 @@ TEST(CalibEdgeAlignment, TrueExtrinsicScoresBestAndDriftScoreIsPure) {
   EXPECT_GT(driftScore(f, f.T_camera_lidar), driftScore(f, perturbExtrinsic(f.T_camera_lidar, {0, 1.5, 0}, Eigen::Vector3d::Zero())));
 }
 
+/// Posts whose tops the lidar sees (0.3 m above it): the steps between lasers there mark the
+/// tops' horizontal image edges.
+PostScene shortPosts() {
+  PostScene scene;
+  scene.post_top_z = 0.3;
+  return scene;
+}
+
+/// Edge points on a post's top: inside its width, near its top height.
+std::vector<Eigen::Vector3f> topEdges(const PostScene& scene, const EdgeFrame& f) {
+  std::vector<Eigen::Vector3f> out;
+  for (const auto& p : f.points)
+    for (const auto& post : scene.posts)
+      if (std::abs(p.x() - post.x) < 0.3 && std::abs(p.y() - post.y) < 0.5 * post.half_width &&
+          std::abs(p.z() - scene.post_top_z) < 0.2)
+        out.push_back(p);
+  return out;
+}
+
+TEST(CalibEdgeAlignment, StepsBetweenLasersMarkPostTops) {
+  const PostScene scene = shortPosts();
+  const Frame f = scene.frame();
+  EdgeAlignmentOptions across;
+  EdgeAlignmentOptions along_only;
+  along_only.vertical_edges = false;
+  EXPECT_GT(topEdges(scene, prepareEdgeFrame(f, f.T_camera_lidar, across)).size(), 20u);
+  EXPECT_TRUE(topEdges(scene, prepareEdgeFrame(f, f.T_camera_lidar, along_only)).empty());
+}
+
+TEST(CalibEdgeAlignment, EdgePointsMoveTowardsTheContour) {
+  // The top ring on a post lies below its top by up to one beam spacing; half-way across the gap
+  // to the beam above is, on average, nearer the true top.
+  const PostScene scene = shortPosts();
+  const Frame f = scene.frame();
+  auto meanOffset = [&](double fraction) {
+    EdgeAlignmentOptions o;
+    o.laser_gap_fraction = fraction;
+    const auto tops = topEdges(scene, prepareEdgeFrame(f, f.T_camera_lidar, o));
+    double sum = 0.0;
+    for (const auto& p : tops) sum += std::abs(p.z() - scene.post_top_z);
+    return tops.empty() ? INFINITY : sum / static_cast<double>(tops.size());
+  };
+  const double at_return = meanOffset(0.0), half_way = meanOffset(0.5);
+  EXPECT_TRUE(std::isfinite(at_return));
+  EXPECT_LT(half_way, 0.7 * at_return);
+}
+
+TEST(CalibEdgeAlignment, TrueExtrinsicScoresBestWithPostTopsInView) {
+  const Frame f = shortPosts().frame();
+  const EdgeFrame prepared = prepareEdgeFrame(f, f.T_camera_lidar);
+  const double truth = edgeScore(prepared, f.T_camera_lidar);
+  for (int axis = 0; axis < 6; ++axis)
+    for (double sign : {-1.0, 1.0}) {
+      Eigen::Vector3d r = Eigen::Vector3d::Zero(), t = Eigen::Vector3d::Zero();
+      if (axis < 3) r[axis] = sign * 0.5;
+      else t[axis - 3] = sign * 0.05;
+      EXPECT_GT(truth, edgeScore(prepared, perturbExtrinsic(f.T_camera_lidar, r, t))) << "axis " << axis << " sign " << sign;
+    }
+}
+
+TEST(CalibEdgeAlignment, GroundSeenByCloseBeamsHasNoDepthEdges) {
+  // Beams 0.15° apart on flat ground 1.7 m down: from beam to beam the range grows by 0.5–1 m but
+  // by less than 5 %, so only the step-contrast test tells the ground from a step.
+  Frame f = PostScene{}.frame();
+  std::vector<float> pts;
+  for (int l = 0; l < 34; ++l) {
+    const double el = (-3.0 - 0.15 * l) * M_PI / 180;
+    for (double az = -0.8; az < 0.8; az += 0.2 * M_PI / 180) {
+      const double r = 1.7 / std::sin(-el);
+      const Eigen::Vector3d p = r * Eigen::Vector3d(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+      pts.insert(pts.end(), {float(p.x()), float(p.y()), float(p.z()), 0.5f});
+    }
+  }
+  f.points_lidar = PointMatrix(static_cast<Eigen::Index>(pts.size() / 4), 4);
+  std::copy(pts.begin(), pts.end(), f.points_lidar.data());
+  EXPECT_TRUE(prepareEdgeFrame(f, f.T_camera_lidar).points.empty());
+  EdgeAlignmentOptions no_contrast;
+  no_contrast.vertical_step_contrast = 0.0;
+  EXPECT_FALSE(prepareEdgeFrame(f, f.T_camera_lidar, no_contrast).points.empty());
+}
+
+TEST(CalibEdgeAlignment, NearEdgesWeighMore) {
+  const Frame f = PostScene{}.frame();
+  const EdgeFrame prepared = prepareEdgeFrame(f, f.T_camera_lidar);
+  EdgeAlignmentOptions flat;
+  flat.range_weight_exponent = 0.0;
+  const EdgeFrame unweighted = prepareEdgeFrame(f, f.T_camera_lidar, flat);
+  ASSERT_EQ(prepared.points.size(), unweighted.points.size());
+  for (std::size_t i = 0; i < prepared.points.size(); ++i)
+    EXPECT_NEAR(prepared.weights[i], unweighted.weights[i] * 10.0 / prepared.points[i].norm(), 1e-4 * unweighted.weights[i]);
+}
+
 TEST(CalibEdgeAlignment, FrameWithoutImageHasNoScore) {
   Frame f = PostScene{}.frame();
   f.image_bgr = cv::Mat();
@@ -136,6 +231,10 @@ TEST(CalibEdgeAlignment, OptionsValidation) {
   o.idt_gamma = 1.0;
   EXPECT_FALSE(o.isValid(&why));
   EXPECT_NE(why.find("idt_gamma"), std::string::npos);
+  o = EdgeAlignmentOptions{};
+  o.laser_gap_fraction = 1.5;
+  EXPECT_FALSE(o.isValid(&why));
+  EXPECT_NE(why.find("laser_gap_fraction"), std::string::npos);
 }
 
 }  // namespace
