@@ -40,8 +40,8 @@ struct IngestConfig {
   int labeller_threads = 2;         // threads inside one Labeller::label call
   /// Nice value of the labelling threads (0..19). Labelling is the bulk of the CPU; running it
   /// niced lets HTTP threads preempt it, so queries keep their latency while the pipeline
-  /// takes the cycles that are left. The writer thread is not niced: it holds the map's
-  /// exclusive lock while it applies a frame, and must not be preempted while readers wait.
+  /// takes the cycles that are left. The writer thread is not niced: fusing is a small share
+  /// of the CPU, and a frame is visible to queries only once the writer has published it.
   int worker_nice = 10;
   /// Replay speed of --source relative to its recorded stamps: 1 = real time (a live sensor),
   /// 2 = twice as fast, 0 = as fast as the pipeline takes frames (no frame is dropped: the

@@ -5,23 +5,12 @@
 #include <random>
 #include <set>
 
+#include "tests/mapstore/voxel_frames.hpp"
+
 namespace semmap {
 namespace {
 
-FrameVoxels frameWith(std::vector<std::pair<VoxelIndex, int>> voxels) {
-  FrameVoxels f;
-  std::sort(voxels.begin(), voxels.end(),
-            [](const auto& a, const auto& b) { return VoxelGrid::pack(a.first) < VoxelGrid::pack(b.first); });
-  for (const auto& [g, cls] : voxels) {
-    VoxelObservation v;
-    v.index = g;
-    v.points = 1;
-    v.cls[0] = static_cast<std::uint8_t>(cls);
-    v.prob[0] = 230;
-    f.voxels.push_back(v);
-  }
-  return f;
-}
+using test::frameOf;
 
 /// The snapshot's voxels as (global pack code → best leaf, observations).
 std::map<std::uint64_t, std::pair<int, int>> contents(const TileSnapshot& s) {
@@ -67,7 +56,7 @@ TEST(TileSnapshot, PatchingFrameByFrameEqualsBuildingFromTheTree) {
     std::sort(free.begin(), free.end());
     free.erase(std::unique(free.begin(), free.end()), free.end());
     std::vector<Tile::Change> changed;
-    tile.apply(frameWith(voxels), free, FusionParams{}, classes.numLeaves(), frame, &changed);
+    tile.apply(frameOf(voxels), free, FusionParams{}, classes.numLeaves(), frame, &changed);
     std::vector<VoxelChange> changes;
     for (const auto& c : changed) changes.push_back(TileSnapshot::changeOf(tile, c, classes));
     const auto next = snap->patched(changes, classes);
@@ -85,11 +74,11 @@ TEST(TileSnapshot, SharesUntouchedBlocksAndLeavesTheOldSnapshotAlone) {
   const VoxelGrid grid(0.1, 12.8);
   const ClassSet& classes = ClassSet::defaultSet();
   Tile tile(1, {0, 0}, grid);
-  tile.apply(frameWith({{{1, 1, 0}, 3}, {{100, 100, 0}, 5}}), {}, FusionParams{}, classes.numLeaves(), 1);
+  tile.apply(frameOf({{{1, 1, 0}, 3}, {{100, 100, 0}, 5}}), {}, FusionParams{}, classes.numLeaves(), 1);
   const auto before = TileSnapshot::fromTile(tile, classes);
   ASSERT_EQ(before->blocks().size(), 2u);
   std::vector<Tile::Change> changed;
-  tile.apply(frameWith({{{2, 1, 0}, 3}}), {}, FusionParams{}, classes.numLeaves(), 2, &changed);
+  tile.apply(frameOf({{{2, 1, 0}, 3}}), {}, FusionParams{}, classes.numLeaves(), 2, &changed);
   std::vector<VoxelChange> changes;
   for (const auto& c : changed) changes.push_back(TileSnapshot::changeOf(tile, c, classes));
   const auto after = before->patched(changes, classes);
@@ -104,7 +93,7 @@ TEST(TileSnapshot, FindsVoxelsAndReportsTheirCellsInEnu) {
   const ClassSet& classes = ClassSet::defaultSet();
   Tile tile(1, {3, -2}, grid);
   const VoxelIndex g(3 * 64 + 5, -2 * 64 + 7, -3);
-  tile.apply(frameWith({{g, 8}}), {}, FusionParams{}, classes.numLeaves(), 1);
+  tile.apply(frameOf({{g, 8}}), {}, FusionParams{}, classes.numLeaves(), 1);
   const auto s = TileSnapshot::fromTile(tile, classes);
   const SnapshotVoxel* v = s->find(g);
   ASSERT_NE(v, nullptr);

@@ -3,29 +3,17 @@
 #include <gtest/gtest.h>
 
 #include "pipeline/error.hpp"
+#include "tests/mapstore/voxel_frames.hpp"
 
 namespace semmap {
 namespace {
 
-FrameVoxels frameWith(const std::vector<VoxelIndex>& voxels, int cls) {
-  FrameVoxels f;
-  for (const auto& g : voxels) {
-    VoxelObservation v;
-    v.index = g;
-    v.points = 1;
-    v.cls[0] = static_cast<std::uint8_t>(cls);
-    v.prob[0] = 230;
-    f.voxels.push_back(v);
-  }
-  std::sort(f.voxels.begin(), f.voxels.end(),
-            [](const auto& a, const auto& b) { return VoxelGrid::pack(a.index) < VoxelGrid::pack(b.index); });
-  return f;
-}
+using test::frameOf;
 
 TEST(Tile, AppliesOnlyItsOwnVoxels) {
   const VoxelGrid grid(0.1, 6.4);
   Tile t(1, {0, 0}, grid);
-  t.apply(frameWith({{1, 1, 0}, {63, 63, 5}, {64, 0, 0}, {-1, 0, 0}}, 3), {}, FusionParams{}, 10, 7);
+  t.apply(frameOf({{1, 1, 0}, {63, 63, 5}, {64, 0, 0}, {-1, 0, 0}}, 3), {}, FusionParams{}, 10, 7);
   EXPECT_EQ(t.appliedSeq(), 7);
   EXPECT_TRUE(t.dirty());
   std::size_t n = 0;
@@ -41,7 +29,7 @@ TEST(Tile, AppliesOnlyItsOwnVoxels) {
 TEST(Tile, SerialiseRestoreRoundTripsAndDetectsDamage) {
   const VoxelGrid grid(0.1, 6.4);
   Tile t(1, {-2, 3}, grid);
-  t.apply(frameWith({{-100, 200, 1}, {-90, 250, -4}}, 8), {}, FusionParams{}, 10, 1);
+  t.apply(frameOf({{-100, 200, 1}, {-90, 250, -4}}, 8), {}, FusionParams{}, 10, 1);
   const auto blob = t.serialise();
   Tile back(1, {-2, 3}, grid);
   back.restore(blob, "tile");
@@ -67,7 +55,7 @@ TEST(Tile, ReportsEveryVoxelItChangesOnce) {
   const VoxelGrid grid(0.1, 6.4);
   Tile t(1, {0, 0}, grid);
   std::vector<Tile::Change> changed;
-  t.apply(frameWith({{1, 1, 0}, {2, 1, 0}, {64, 0, 0}}, 3), {}, FusionParams{}, 10, 1, &changed);
+  t.apply(frameOf({{1, 1, 0}, {2, 1, 0}, {64, 0, 0}}, 3), {}, FusionParams{}, 10, 1, &changed);
   ASSERT_EQ(changed.size(), 2u);  // the third voxel belongs to the next tile
   EXPECT_EQ(changed[0].index, VoxelIndex(1, 1, 0));
   EXPECT_TRUE(t.isLabelled(*changed[1].node));
@@ -81,7 +69,7 @@ TEST(Tile, ReportsEveryVoxelItChangesOnce) {
 TEST(Tile, RejectsTreesOfAnOlderFormat) {
   const VoxelGrid grid(0.1, 6.4);
   Tile t(1, {0, 0}, grid);
-  t.apply(frameWith({{1, 1, 0}}, 3), {}, FusionParams{}, 10, 1);
+  t.apply(frameOf({{1, 1, 0}}, 3), {}, FusionParams{}, 10, 1);
   auto blob = t.serialise();
   blob[4] = 1;  // tree version 1: a whole .ot stream, not node data
   try {
@@ -95,7 +83,7 @@ TEST(Tile, RejectsTreesOfAnOlderFormat) {
 TEST(Tile, FreeSpaceMissesClearEndpoints) {
   const VoxelGrid grid(0.1, 6.4);
   Tile t(1, {0, 0}, grid);
-  t.apply(frameWith({{5, 5, 5}}, 9), {}, FusionParams{}, 10, 1);
+  t.apply(frameOf({{5, 5, 5}}, 9), {}, FusionParams{}, 10, 1);
   const std::vector<std::uint64_t> free = {VoxelGrid::pack({5, 5, 5})};
   for (int i = 0; i < 4; ++i) t.apply(FrameVoxels{}, free, FusionParams{}, 10, 2 + i);
   EXPECT_EQ(t.classCounts(ClassSet::defaultSet())[9], 0);
