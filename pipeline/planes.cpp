@@ -431,6 +431,36 @@ LocalShape neighbourhoodShape(const Pca& pca, const Eigen::Vector3f& ground_norm
   return shapeOf(pca.normal, pca.eigenvalues, pca.n, ground_normal, o.patch_size_cap_m2);
 }
 
+/// |n · g| of the fine neighbourhood, or NaN when it holds too few points or is line-like.
+float fineNormalCos(const Pca& pca, const Eigen::Vector3f& ground_normal, const PlaneOptions& o) {
+  if (pca.n < o.fine_normal_min_points) return std::numeric_limits<float>::quiet_NaN();
+  if (std::sqrt(pca.eigenvalues[1] / pca.n) < o.fine_normal_min_spread_m) return std::numeric_limits<float>::quiet_NaN();
+  return std::min(1.0f, std::abs(pca.normal.dot(ground_normal)));
+}
+
+/// Fills seg.fine_normal_cos for the points in no kept patch: the normal of the fine cell grid's
+/// 27-neighbourhood, computed once per fine cell that holds such points.
+void computeFineNormals(const PointMatrix& points, const PlaneOptions& o, PlaneSegmentation& seg) {
+  seg.fine_normal_cos.assign(static_cast<std::size_t>(points.rows()), std::numeric_limits<float>::quiet_NaN());
+  const CellGrid fine(points, o.fine_normal_cell_m);
+  const std::size_t n_cells = fine.cells().size();
+  std::vector<Moments> moments(n_cells);
+  std::vector<std::uint8_t> needs_normal(n_cells, 0);
+  for (std::size_t i = 0; i < n_cells; ++i)
+    for (const auto r : fine.cells()[i].rows) {
+      moments[i].add(pointAt(points, r));
+      if (seg.patch_of_point[r] < 0) needs_normal[i] = 1;
+    }
+  for (std::size_t i = 0; i < n_cells; ++i) {
+    if (!needs_normal[i]) continue;
+    Moments m = moments[i];
+    fine.forEachNeighbour(i, /*forward_only=*/false, [&](std::size_t j) { m += moments[j]; });
+    const float c = fineNormalCos(pcaOf(m), seg.ground.normal, o);
+    for (const auto r : fine.cells()[i].rows)
+      if (seg.patch_of_point[r] < 0) seg.fine_normal_cos[r] = c;
+  }
+}
+
 /// Fills seg.patch_shape, seg.cell_of_point and seg.cell_shape (for cells holding points that
 /// are in no kept patch) once the ground normal is known.
 void computeShapes(const PointMatrix& points, const CellGrid& grid, const PlaneOptions& o, PlaneSegmentation& seg) {
@@ -458,6 +488,7 @@ void computeShapes(const PointMatrix& points, const CellGrid& grid, const PlaneO
     grid.forEachNeighbour(i, /*forward_only=*/false, [&](std::size_t j) { m += moments[j]; });
     seg.cell_shape[i] = neighbourhoodShape(pcaOf(m), g, o);
   }
+  computeFineNormals(points, o, seg);
 }
 
 }  // namespace
@@ -480,6 +511,10 @@ bool PlaneOptions::isValid(std::string* why) const {
   if (!(merge_max_angle_deg >= 0 && merge_max_angle_deg < 90)) return fail("merge_max_angle_deg must be in [0,90)");
   if (!positive(merge_max_distance_m)) return fail("merge_max_distance_m must be positive");
   if (min_patch_points < 0) return fail("min_patch_points must be >= 0");
+  if (!positive(fine_normal_cell_m)) return fail("fine_normal_cell_m must be positive and finite");
+  if (fine_normal_min_points < 3) return fail("fine_normal_min_points must be at least 3");
+  if (!(std::isfinite(fine_normal_min_spread_m) && fine_normal_min_spread_m >= 0))
+    return fail("fine_normal_min_spread_m must be >= 0");
   if (!positive(patch_size_cap_m2)) return fail("patch_size_cap_m2 must be positive");
   if (!(std::isfinite(height_min_m) && std::isfinite(height_max_m) && height_min_m < height_max_m))
     return fail("height_min_m must be below height_max_m");
@@ -570,6 +605,7 @@ void geometricFeatures(const PointMatrix& points, const PlaneSegmentation& seg, 
   assert(full.rows() == static_cast<Eigen::Index>(rows.size()) && full.cols() > kHeight);
   assert(seg.patch_of_point.size() == static_cast<std::size_t>(points.rows()));
   assert(seg.cell_of_point.size() == seg.patch_of_point.size());
+  assert(seg.fine_normal_cos.size() == seg.patch_of_point.size());
   const float h_min = static_cast<float>(options.height_min_m), h_max = static_cast<float>(options.height_max_m);
   for (std::size_t k = 0; k < rows.size(); ++k) {
     const auto i = static_cast<Eigen::Index>(k);
@@ -578,8 +614,10 @@ void geometricFeatures(const PointMatrix& points, const PlaneSegmentation& seg, 
     LocalShape v;  // non-finite points keep the "no neighbours" values
     if (seg.patch_of_point[row] >= 0)
       v = seg.patch_shape[static_cast<std::size_t>(seg.patch_of_point[row])];
-    else if (seg.cell_of_point[row] >= 0)
+    else if (seg.cell_of_point[row] >= 0) {
       v = seg.cell_shape[static_cast<std::size_t>(seg.cell_of_point[row])];
+      if (std::isfinite(seg.fine_normal_cos[row])) v.normal_cos = seg.fine_normal_cos[row];
+    }
     const Eigen::Vector3f p = pointAt(points, rows[k]);
     const float h = p.allFinite() ? seg.ground.height(p) : 0.0f;
     full(i, kNormalCos) = v.normal_cos;

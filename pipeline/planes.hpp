@@ -52,6 +52,18 @@ struct PlaneOptions {
   /// N_min: merged patches with at most this many points are discarded. Distinct from the
   /// MLESAC inlier threshold (3 sigma).
   int min_patch_points = 20;
+  /// Normal of a point in no kept patch (foliage, kerbs, the foot of walls and cars, sparse
+  /// range): PCA of the points in its fine cell of this edge and the 26 neighbouring fine cells
+  /// (a cube of 3 × this edge) [m]. The coarse 27-cell neighbourhood (3 m) that gives such a
+  /// point its plane_fit and patch_size mixes the road with the kerb, the wall and the bush
+  /// beside it, so its normal says little about the surface under the point.
+  double fine_normal_cell_m = 0.5;
+  /// The fine neighbourhood gives the normal only when it holds at least this many points ...
+  int fine_normal_min_points = 8;
+  /// ... and spreads at least this far along its second principal axis [m] (standard deviation;
+  /// 1.5 × the HDL-64E range noise, so that one noisy scan ring does not pass as a plane).
+  /// Otherwise the coarse neighbourhood's normal (and its line rule) is used.
+  double fine_normal_min_spread_m = 0.03;
   /// Patch-size feature cap: sqrt(λ1 λ2) of the patch (= s1·s2 / N) is clipped here [m²].
   double patch_size_cap_m2 = 10.0;
   /// Height feature is clipped to [height_min_m, height_max_m] above the ground plane.
@@ -110,6 +122,9 @@ struct PlaneSegmentation {
   /// Per cell: the fallback shape of its points that are in no kept patch (see
   /// geometricFeatures); only computed for cells that hold such points.
   std::vector<LocalShape> cell_shape;
+  /// Per input point: |n · n_ground| of its fine neighbourhood (fine_normal_* options) for
+  /// points in no kept patch whose fine neighbourhood defines a plane; NaN for every other point.
+  std::vector<float> fine_normal_cos;
   /// Cells that held at least min_cell_points points / that produced a non-degenerate plane.
   std::size_t cells_fitted = 0;
   std::size_t cells_planar = 0;
@@ -134,7 +149,9 @@ PlaneSegmentation segmentPlanes(const PointMatrix& points, const PlaneOptions& o
 ///
 /// For a point in a kept patch: |n · n_ground|, s3² / s1², min(s1·s2 / N, cap), clipped height.
 /// Fallback for a point in no kept patch (foliage, vehicles, sparse range): the same quantities
-/// from a PCA of the points of its cell and the 26 neighbouring cells. If that neighbourhood is
+/// from a PCA of the points of its cell and the 26 neighbouring cells, except that normal_cos
+/// comes from the smaller fine neighbourhood (PlaneOptions::fine_normal_cell_m) when that one
+/// defines a plane (segmentation.fine_normal_cos is finite). If the coarse neighbourhood is
 /// line-like (one scan ring, a pole), the normal is undetermined: normal_cos becomes the largest
 /// cosine of any plane containing the line, sqrt(1 - (l · n_ground)²) (a ring on the road reads
 /// as level, a pole as vertical), plane_fit 1 and patch_size 0. A point with fewer than 3

@@ -210,6 +210,44 @@ TEST(Planes, SparseScanRingOnTheRoadReadsAsLevel) {
   EXPECT_FLOAT_EQ(full.col(feature_col::kPlaneFit).maxCoeff(), 1.0f);
 }
 
+TEST(Planes, PointInNoPatchTakesItsNormalFromTheFineNeighbourhood) {
+  // A scrap of level ground too small to be kept as a patch (a strip between kerb and wall),
+  // with a large wall in the neighbouring 1 m cell. The coarse 3 m neighbourhood is dominated
+  // by the wall and reads vertical; the 1.5 m fine neighbourhood holds only the scrap.
+  std::mt19937 rng(31);
+  std::vector<Eigen::Vector3f> pts;
+  addRectangle(pts, Eigen::Vector3f(0.1f, 0.1f, -1.73f), Eigen::Vector3f::UnitX(), Eigen::Vector3f::UnitY(), 0.3f,
+               0.3f, 18, 0.005f, rng);
+  const std::size_t scrap_end = pts.size();
+  addRectangle(pts, Eigen::Vector3f(1.7f, -0.9f, -1.9f), Eigen::Vector3f::UnitY(), Eigen::Vector3f::UnitZ(), 2.8f,
+               1.8f, 3000, 0.01f, rng);
+  const PointMatrix cloud = toMatrix(pts);
+
+  FeatureMatrix full;
+  const PlaneOptions options;
+  const PlaneSegmentation seg = computeGeometricFeatures(cloud, options, full);
+  for (std::size_t k = 0; k < scrap_end; ++k) {
+    ASSERT_EQ(seg.patch_of_point[k], -1) << "the scrap must be in no kept patch for this test";
+    EXPECT_TRUE(std::isfinite(seg.fine_normal_cos[k]));
+  }
+  EXPECT_GT(full.col(feature_col::kNormalCos).head(static_cast<Eigen::Index>(scrap_end)).minCoeff(), 0.99f);
+  // Points in a kept patch keep the patch's normal: no fine normal is computed for them.
+  std::size_t in_patch = 0;
+  for (std::size_t k = scrap_end; k < pts.size(); ++k)
+    if (seg.patch_of_point[k] >= 0) {
+      ++in_patch;
+      EXPECT_TRUE(std::isnan(seg.fine_normal_cos[k]));
+    }
+  EXPECT_GT(in_patch, pts.size() / 2);
+
+  // Without the fine neighbourhood (it never has enough points), the wall decides the normal.
+  PlaneOptions coarse_only = options;
+  coarse_only.fine_normal_min_points = 1000000;
+  FeatureMatrix coarse;
+  computeGeometricFeatures(cloud, coarse_only, coarse);
+  EXPECT_LT(coarse.col(feature_col::kNormalCos).head(static_cast<Eigen::Index>(scrap_end)).maxCoeff(), 0.5f);
+}
+
 TEST(Planes, NonFinitePointsAreIgnored) {
   std::mt19937 rng(23);
   std::vector<Eigen::Vector3f> pts;
@@ -264,6 +302,14 @@ TEST(Planes, OptionsValidationNamesTheField) {
   o.height_min_m = 6;
   EXPECT_FALSE(o.isValid(&why));
   EXPECT_NE(why.find("height_min_m"), std::string::npos);
+  o = PlaneOptions{};
+  o.fine_normal_cell_m = 0;
+  EXPECT_FALSE(o.isValid(&why));
+  EXPECT_NE(why.find("fine_normal_cell_m"), std::string::npos);
+  o = PlaneOptions{};
+  o.fine_normal_min_spread_m = -0.1;
+  EXPECT_FALSE(o.isValid(&why));
+  EXPECT_NE(why.find("fine_normal_min_spread_m"), std::string::npos);
 }
 
 }  // namespace
