@@ -139,6 +139,9 @@ void readIngest(Section s, IngestConfig& c) {
   s.readNumber("workers", c.workers, 1, 64);
   s.readNumber("labeller_threads", c.labeller_threads, 1, 2);
   s.readNumber("worker_nice", c.worker_nice, 0, 19);
+  s.readString("worker_policy", c.worker_policy);
+  if (c.worker_policy != "nice" && c.worker_policy != "fifo")
+    badConfig(s.path("worker_policy"), "must be \"nice\" or \"fifo\"");
   s.readNumber("replay_speed", c.replay_speed, 0.0, 1000.0);
   s.readNumber("status_history", c.status_history, 1, 10'000'000);
   s.readBool("loop_source", c.loop_source);
@@ -473,10 +476,23 @@ class Ingest final : public api::FrameSink {
     return summary;
   }
 
-  void labelLoop() {
-    // Linux nice values are per thread; threads the Labeller starts inherit this one.
+  /// Scheduling of this labelling thread (IngestConfig::worker_policy); threads the Labeller
+  /// starts inherit it.
+  void applyWorkerPolicy() {
+    if (config_.worker_policy == "fifo") {
+      sched_param param{};
+      param.sched_priority = 1;
+      if (pthread_setschedparam(pthread_self(), SCHED_FIFO, &param) == 0) return;
+      log_("cannot run the labelling thread SCHED_FIFO (needs CAP_SYS_NICE); using nice " +
+           std::to_string(config_.worker_nice));
+    }
+    // Linux nice values are per thread.
     if (config_.worker_nice > 0 && setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), config_.worker_nice) != 0)
       log_("cannot lower the labelling thread's priority; continuing at normal priority");
+  }
+
+  void labelLoop() {
+    applyWorkerPolicy();
     while (auto job = queue_.pop()) {
       metrics_.setQueueDepth(queue_.size());
       update(job->id, [](api::FrameStatus& s) { s.state = api::FrameState::kLabelling; });

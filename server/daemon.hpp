@@ -43,6 +43,13 @@ struct IngestConfig {
   /// takes the cycles that are left. The writer thread is not niced: fusing is a small share
   /// of the CPU, and a frame is visible to queries only once the writer has published it.
   int worker_nice = 10;
+  /// "nice": the labelling threads run under the normal scheduler at worker_nice. "fifo": they
+  /// run SCHED_FIFO (priority 1, needs CAP_SYS_NICE or RLIMIT_RTPRIO; falls back to "nice"
+  /// with a log line): labelling then owns the core it runs on and can no longer be starved by
+  /// a flood of queries, while queries keep every other core and never wait behind it. With
+  /// labeller_threads = 1 that keeps ingest at its rate and queries fast on a 2-core machine
+  /// (bench/http/run.sh, README "Measured").
+  std::string worker_policy = "nice";
   /// Replay speed of --source relative to its recorded stamps: 1 = real time (a live sensor),
   /// 2 = twice as fast, 0 = as fast as the pipeline takes frames (no frame is dropped: the
   /// feeder waits for queue space instead).
