@@ -554,12 +554,24 @@ std::vector<VoxelHit> SemanticMapImpl::nearest(const NearestQuery& q) const {
     if (tile_distance > bound()) break;
     auto snap = snapshotOf(entry.first, *entry.second);
     if (!snap) continue;
+    // Blocks holding the class, by distance (float, tile-local: only a filter and an order;
+    // the hits' distances below are exact).
     blocks.clear();
-    for (const auto& b : snap->blocks())
-      if (b->leaf_mask & leaf_bits) {
-        const double d = snap->blockBox(*b).exteriorDistance(q.at_enu);
-        if (d <= bound()) blocks.emplace_back(d, b.get());
+    const Eigen::Vector3f local = (q.at_enu - snap->origin()).cast<float>();
+    const auto side = static_cast<float>(snap->blockSide_m());
+    const auto& refs = snap->blockRefs();
+    const float slack = 1e-3f + 1e-6f * local.norm();  // float rounding of far query points
+    const float limit = static_cast<float>(bound()) + slack;
+    for (std::size_t i = 0; i < refs.size(); ++i) {
+      if (!(refs[i].leaf_mask & leaf_bits)) continue;
+      float d2 = 0;
+      for (int a = 0; a < 3; ++a) {
+        const float lo = refs[i].min_local_m[a], v = local[a];
+        const float e = v < lo ? lo - v : (v > lo + side ? v - lo - side : 0.0f);
+        d2 += e * e;
       }
+      if (d2 <= limit * limit) blocks.emplace_back(double(std::sqrt(d2) - slack), snap->blocks()[i].get());
+    }
     std::sort(blocks.begin(), blocks.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
     for (const auto& [block_distance, b] : blocks) {
       if (block_distance > bound()) break;

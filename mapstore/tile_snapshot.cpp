@@ -145,11 +145,15 @@ std::shared_ptr<const TileSnapshot> TileSnapshot::patched(std::vector<VoxelChang
 void TileSnapshot::finish(std::size_t num_class_nodes) {
   class_counts_.resize(num_class_nodes, 0);
   voxels_ = 0;
-  bytes_ = sizeof(TileSnapshot) + blocks_.capacity() * sizeof(blocks_[0]);
+  refs_.clear();
+  refs_.reserve(blocks_.size());
   for (const auto& b : blocks_) {
     voxels_ += b->voxels.size();
-    bytes_ += b->memoryBytes() + 16;  // + shared_ptr control block
+    const Eigen::Vector3d lo = blockBox(*b).min() - origin_;
+    refs_.push_back({{float(lo.x()), float(lo.y()), float(lo.z())}, b->leaf_mask});
   }
+  bytes_ = sizeof(TileSnapshot) + blocks_.capacity() * sizeof(blocks_[0]) + refs_.capacity() * sizeof(BlockRef);
+  for (const auto& b : blocks_) bytes_ += b->memoryBytes() + 16;  // + shared_ptr control block
 }
 
 }  // namespace semmap

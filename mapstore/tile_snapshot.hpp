@@ -68,6 +68,14 @@ inline std::uint64_t blockCode(const SnapshotVoxel& v) {
          std::uint64_t(std::uint16_t(v.z + 32768) >> kBlockShift);
 }
 
+/// Where a block is and what it holds, packed for scanning all of a tile's blocks per query
+/// (16 bytes, contiguous: no pointer chase to skip a block).
+struct BlockRef {
+  float min_local_m[3];     // block's lower corner relative to the tile origin [m]
+  std::uint16_t leaf_mask;  // SnapshotBlock::leaf_mask
+  std::uint16_t pad = 0;
+};
+
 class TileSnapshot {
  public:
   /// Every labelled voxel of the tile's tree (walks the whole tree: a tile's first snapshot).
@@ -84,6 +92,10 @@ class TileSnapshot {
   const Eigen::Vector3d& origin() const { return origin_; }
   /// Blocks sorted by code; shared with other snapshots of the same tile.
   const std::vector<std::shared_ptr<const SnapshotBlock>>& blocks() const { return blocks_; }
+  /// blocks()[i]'s position and class mask, same order.
+  const std::vector<BlockRef>& blockRefs() const { return refs_; }
+  /// Edge of a block [m].
+  double blockSide_m() const { return grid_->resolution_m() * kBlockVoxels; }
   /// Labelled voxels by their specificClass node (classes.size() entries).
   const std::vector<std::int64_t>& classCounts() const { return class_counts_; }
   std::size_t voxelCount() const { return voxels_; }
@@ -107,6 +119,7 @@ class TileSnapshot {
   const VoxelGrid* grid_;
   Eigen::Vector3d origin_;
   std::vector<std::shared_ptr<const SnapshotBlock>> blocks_;
+  std::vector<BlockRef> refs_;
   std::vector<std::int64_t> class_counts_;
   std::size_t voxels_ = 0;
   std::size_t bytes_ = 0;

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <random>
 #include <thread>
 
 #include "mapstore/sqlite.hpp"
@@ -163,6 +164,40 @@ TEST(SemanticMap, NearestFindsTheClassAndReportsBothFrames) {
   q.k = 1;
   q.cls = ClassId(200);
   EXPECT_THROW(map->nearest(q), Error);
+}
+
+TEST(SemanticMap, NearestMatchesBruteForceEverywhere) {
+  test::StreetScene scene(shortStreet(40));
+  auto map = SemanticMap::open(freshPath("nearest-brute"), optionsAt(scene.params().origin, 0.1));
+  ingest(*map, map->beginRun("street", "noisy"), scene);
+  const ClassSet& cs = map->classes();
+  const Eigen::AlignedBox3d all(Eigen::Vector3d(-200, -200, -20), Eigen::Vector3d(200, 200, 40));
+  std::vector<std::vector<Eigen::Vector3d>> of_leaf(cs.numLeaves());  // voxels by arg-max leaf
+  std::size_t total = 0;
+  for (std::size_t c = 0; c < cs.numLeaves(); ++c) {
+    for (const auto& v : map->box({all, ClassId(static_cast<std::uint8_t>(c)), 0.0, 1000000, 0}))
+      of_leaf[c].push_back(v.enu);
+    total += of_leaf[c].size();
+  }
+  ASSERT_GT(total, 5000u);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> x(-20, 60), y(-15, 15), z(-2, 6);
+  for (int trial = 0; trial < 80; ++trial) {
+    NearestQuery q;
+    const std::size_t leaf = static_cast<std::size_t>(trial) % cs.numLeaves();
+    q.at_enu = Eigen::Vector3d(x(rng), y(rng), z(rng));
+    q.cls = ClassId(static_cast<std::uint8_t>(leaf));
+    q.k = 1 + trial % 4;
+    q.max_distance_m = trial % 3 == 0 ? 5.0 : 60.0;
+    std::vector<double> expected;
+    for (const auto& c : of_leaf[leaf])
+      if ((c - q.at_enu).norm() <= q.max_distance_m) expected.push_back((c - q.at_enu).norm());
+    std::sort(expected.begin(), expected.end());
+    if (expected.size() > std::size_t(q.k)) expected.resize(std::size_t(q.k));
+    const auto hits = map->nearest(q);
+    ASSERT_EQ(hits.size(), expected.size()) << "trial " << trial;
+    for (std::size_t i = 0; i < hits.size(); ++i) EXPECT_NEAR(hits[i].distance_m, expected[i], 1e-9) << "trial " << trial;
+  }
 }
 
 TEST(SemanticMap, NearestHonoursMinConfidence) {

@@ -25,7 +25,9 @@ std::map<std::uint64_t, std::pair<int, int>> contents(const TileSnapshot& s) {
     for (std::size_t i = 0; i < b->voxels.size(); ++i) {
       const SnapshotVoxel& v = b->voxels[i];
       EXPECT_EQ(blockCode(v), b->code);
-      if (i) EXPECT_LT(b->voxels[i - 1].code(), v.code());
+      if (i) {
+        EXPECT_LT(b->voxels[i - 1].code(), v.code());
+      }
       EXPECT_TRUE(b->leaf_mask & (1u << v.best));
       out[VoxelGrid::pack(s.globalIndex(v))] = {v.best, v.belief.observations};
     }
