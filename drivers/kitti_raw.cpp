@@ -1,5 +1,7 @@
 #include "drivers/kitti_raw.hpp"
 
+#include <algorithm>
+
 #include <system_error>
 #include <vector>
 
@@ -134,6 +136,30 @@ Eigen::Isometry3d readKittiImuToVelo(const fs::path& imu_to_velo_file) {
 
 bool isKittiRawDrive(const fs::path& dir) {
   return isDirectory(dir / "image_02" / "data") || isDirectory(dir / "velodyne_points" / "data");
+}
+
+fs::path findKittiRawDrive(const fs::path& dir) {
+  if (isKittiRawDrive(dir)) return dir;
+  std::vector<fs::path> drives;
+  std::error_code ec;
+  auto scan = [&](const fs::path& d, auto& self, int depth) -> void {
+    for (fs::directory_iterator it(d, ec), end; !ec && it != end; it.increment(ec)) {
+      if (!isDirectory(it->path())) continue;
+      if (isKittiRawDrive(it->path())) {
+        drives.push_back(it->path());
+      } else if (depth > 1) {
+        self(it->path(), self, depth - 1);
+      }
+    }
+  };
+  scan(dir, scan, 2);  // <root>/<date>/<drive>
+  if (drives.size() <= 1) return drives.empty() ? fs::path() : drives.front();
+  std::sort(drives.begin(), drives.end());
+  std::string list;
+  for (std::size_t i = 0; i < drives.size() && i < 8; ++i) list += (i ? ", " : "") + drives[i].lexically_relative(dir).string();
+  if (drives.size() > 8) list += ", ...";
+  throw Error(ErrorKind::kInvalidArgument, dir.string(),
+              "holds " + std::to_string(drives.size()) + " KITTI raw drives (" + list + "): open one of them");
 }
 
 std::unique_ptr<FrameSource> openKittiRaw(const fs::path& drive_dir, const OpenOptions& options) {

@@ -39,6 +39,12 @@ Eigen::Isometry3d readKittiImuToVelo(const std::filesystem::path& imu_to_velo_fi
 /// True when `dir` has image_02/data or velodyne_points/data.
 bool isKittiRawDrive(const std::filesystem::path& dir);
 
+/// The KITTI raw drive `dir` names: `dir` itself, or the one drive below it when it is a date
+/// folder (`2011_09_26/`) or a dataset root (`kitti-raw/2011_09_26/...`), as the KITTI archive
+/// unpacks. Empty when there is none. Throws Error(kInvalidArgument) listing them when there
+/// are several (one drive is one rig, one calibration: open the one you mean).
+std::filesystem::path findKittiRawDrive(const std::filesystem::path& dir);
+
 /// Opens a drive folder. Throws Error: kNotFound (missing folder / calibration: names the path to
 /// pass with --calib), kCorrupt (mismatched frame sets, missing OXTS record or timestamp line,
 /// malformed files).

@@ -24,7 +24,7 @@ bool startsWith(const std::string& s, const char* prefix) { return s.rfind(prefi
 /// Detection of directory layouts, in the order documented on openSource. findOdometrySequence
 /// may throw (several sequences): detection errors are worth showing as they are.
 std::string detectDirectory(const fs::path& p) {
-  if (isKittiRawDrive(p)) return "kitti-raw";
+  if (!findKittiRawDrive(p).empty()) return "kitti-raw";
   if (!findKittiObjectSplit(p).empty()) return "kitti-object";
   if (isLabelImageLayout(p)) return "label-images";
   if (!findOdometrySequence(p).empty()) return "semantic-kitti";
@@ -58,7 +58,7 @@ std::unique_ptr<FrameSource> openSource(const std::string& path, const OpenOptio
   const std::string format = detectFormat(path);
   if (format == "semmap-log") return openSemmapLog(path);
   if (format == "pointcloud") return openPointCloud(path, options);
-  if (format == "kitti-raw") return openKittiRaw(path, options);
+  if (format == "kitti-raw") return openKittiRaw(findKittiRawDrive(path), options);
   if (format == "kitti-object") return openKittiObject(path, options);
   if (format == "label-images") return openLabelImages(path, options);
   if (format == "semantic-kitti") return openKittiOdometry(path, options);

@@ -6,6 +6,7 @@
 #include "drivers/extrinsic.hpp"
 #include "drivers/kitti_calib.hpp"
 #include "drivers/oxts.hpp"
+#include "drivers/source.hpp"
 #include "tests/common/test_data.hpp"
 #include "tests/drivers/fixture_files.hpp"
 
@@ -95,6 +96,18 @@ TEST(KittiRaw, ExtrinsicFileOverridesTheCalibration) {
   const Frame f = openKittiRaw(test::fixture(kTinyDrive), options)->frame(0);
   EXPECT_TRUE(f.T_camera_lidar.matrix() == calibration.T_camera_lidar.matrix());
   EXPECT_EQ(f.camera.width, 64);  // the file has no camera: the drive's is kept
+}
+
+TEST(KittiRaw, FindsTheOneDriveBelowADateFolderOrDatasetRoot) {
+  const fs::path day = test::copyFixture(kTinyDay, "raw-find");
+  const fs::path drive = day / "2011_09_26_drive_0052_sync";
+  EXPECT_EQ(findKittiRawDrive(drive), drive);
+  EXPECT_EQ(findKittiRawDrive(day), drive);
+  EXPECT_EQ(findKittiRawDrive(day.parent_path()), drive);  // the copy's root holds only this day
+  EXPECT_EQ(openSource(day.string())->size(), openSource(drive.string())->size());
+  fs::create_directories(day / "2011_09_26_drive_0099_sync" / "velodyne_points" / "data");
+  expectError([&] { findKittiRawDrive(day); }, ErrorKind::kInvalidArgument, "holds 2 KITTI raw drives");
+  EXPECT_TRUE(findKittiRawDrive(drive / "oxts").empty());
 }
 
 TEST(KittiRaw, InconsistentDrivesAreErrors) {
