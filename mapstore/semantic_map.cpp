@@ -616,13 +616,24 @@ void SemanticMapImpl::forEachVoxel(const Eigen::AlignedBox3d& box_enu,
 }
 
 std::vector<VoxelHit> SemanticMapImpl::box(const BoxQuery& q) const {
-  if (q.box_enu.isEmpty() || !q.box_enu.min().allFinite() || !q.box_enu.max().allFinite())
+  Eigen::AlignedBox3d box = q.box_enu;
+  if (q.radius_m) {
+    requireFinite(q.centre_enu, "centre");
+    if (!(*q.radius_m > 0 && *q.radius_m <= 1000)) throw Error(ErrorKind::kInvalidArgument, "radius_m", "must be in (0, 1000]");
+    const Eigen::AlignedBox3d sphere(q.centre_enu - Eigen::Vector3d::Constant(*q.radius_m),
+                                     q.centre_enu + Eigen::Vector3d::Constant(*q.radius_m));
+    box = box.isEmpty() ? sphere : box.intersection(sphere);
+    if (box.isEmpty()) return {};
+  }
+  if (box.isEmpty() || !box.min().allFinite() || !box.max().allFinite())
     throw Error(ErrorKind::kInvalidArgument, "box", "must be a finite, non-empty box");
   if (q.limit == 0 || q.limit > 1000000) throw Error(ErrorKind::kInvalidArgument, "limit", "must be in 1..1000000");
   std::optional<LeafMask> mask;
   if (q.cls) mask = maskOf(*q.cls);
   std::vector<std::pair<std::uint64_t, MapVoxel>> found;
-  forEachVoxel(q.box_enu, [&](const MapVoxel& v) {
+  const double r2 = q.radius_m ? *q.radius_m * *q.radius_m : 0.0;
+  forEachVoxel(box, [&](const MapVoxel& v) {
+    if (q.radius_m && (v.enu - q.centre_enu).squaredNorm() > r2) return;
     const ClassId best = v.belief.best();
     if (mask && !(*mask)[best.value]) return;
     const LeafMask own = mask ? *mask : maskOf(specificClass(v.belief, classes_));
@@ -634,7 +645,7 @@ std::vector<VoxelHit> SemanticMapImpl::box(const BoxQuery& q) const {
   for (std::size_t i = q.offset; i < found.size() && hits.size() < q.limit; ++i) {
     const MapVoxel& v = found[i].second;
     const LeafMask own = mask ? *mask : maskOf(specificClass(v.belief, classes_));
-    hits.push_back(hitOf(v.index, v.belief, own, 0.0));
+    hits.push_back(hitOf(v.index, v.belief, own, q.radius_m ? (v.enu - q.centre_enu).norm() : 0.0));
   }
   return hits;
 }

@@ -90,7 +90,7 @@ struct VoxelHit {
   float confidence = 0;  // fused posterior of the queried class (nearest with an inner node:
                          // summed over its leaves), else of cls, in [0,1]
   std::uint32_t observations = 0;
-  double distance_m = 0;  // from the query point (0 for box queries)
+  double distance_m = 0;  // from the query point (0 for box queries without a radius)
 };
 
 struct NearestQuery {
@@ -107,6 +107,10 @@ struct BoxQuery {
   double min_confidence = 0.0;
   std::size_t limit = 10000;  // paging: at most this many hits
   std::size_t offset = 0;
+  /// Radius query: when set, only voxels whose centre lies within radius_m (3-D) of centre_enu,
+  /// with distance_m filled in; box_enu may be left empty (the sphere's bounding box is used).
+  std::optional<double> radius_m;
+  Eigen::Vector3d centre_enu = Eigen::Vector3d::Zero();
 };
 
 struct DescribeOptions {

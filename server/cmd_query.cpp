@@ -1,4 +1,4 @@
-// `semmap query DB nearest|describe|box ...`: ask a semantic map. --json prints exactly the
+// `semmap query DB nearest|describe|box|radius ...`: ask a semantic map. --json prints exactly the
 // documents the HTTP API returns (mapstore/json.hpp).
 #include <cmath>
 #include <iomanip>
@@ -51,25 +51,26 @@ void printHits(const std::vector<VoxelHit>& hits, const SemanticMap& map) {
 }
 
 int runQuery(const std::vector<std::string>& argv) {
-  cli::ArgParser args("query", "Ask a semantic map: nearest voxels of a class, a place's description, a box.");
+  cli::ArgParser args("query", "Ask a semantic map: nearest voxels of a class, a place's description, a box, a radius.");
   args.positional("DB", "map file")
-      .positional("KIND", "nearest | describe | box")
+      .positional("KIND", "nearest | describe | box | radius")
       .option("--class", "C", "class name (a leaf or an inner node such as wall)")
       .option("--at", "X,Y[,Z]", "query point in map ENU [m] (z default 0)")
       .option("--wgs84", "LAT,LON[,ALT]", "query point in WGS84 [deg, deg, m] (alt default: the map origin's)")
       .option("--k", "K", "nearest: how many voxels", "1")
       .option("--max-distance-m", "D", "nearest: search radius [m]", "50")
       .option("--min-confidence", "P", "nearest / box: minimum fused confidence", "0")
-      .option("--radius-m", "R", "describe: radius of the place [m]", "5")
+      .option("--radius-m", "R", "describe / radius: radius of the place [m]", "5")
       .option("--min-fraction", "F", "describe: name classes covering at least this fraction", "0.1")
       .option("--min", "X,Y,Z", "box: south-west-bottom corner in ENU [m]")
       .option("--max", "X,Y,Z", "box: north-east-top corner in ENU [m]")
-      .option("--limit", "N", "box: at most N voxels", "1000")
-      .option("--offset", "N", "box: skip the first N voxels (paging)", "0")
+      .option("--limit", "N", "box / radius: at most N voxels", "1000")
+      .option("--offset", "N", "box / radius: skip the first N voxels (paging)", "0")
       .flag("--json", "print the HTTP API's JSON document");
   args.epilog(
       "examples:\n  semmap query map.db nearest --class pavement --at 12.5,-3 --k 3\n"
-      "  semmap query map.db describe --wgs84 51.7521,-1.2578 --radius-m 5 --json");
+      "  semmap query map.db describe --wgs84 51.7521,-1.2578 --radius-m 5 --json\n"
+      "  semmap query map.db radius --at 12.5,-3,0 --radius-m 2 --class vehicle");
   if (!args.parse(argv)) return 0;
   const auto map = openExisting(args.get("DB"));
   const std::string kind = args.get("KIND");
@@ -101,11 +102,16 @@ int runQuery(const std::vector<std::string>& argv) {
     }
     return 0;
   }
-  if (kind == "box") {
-    if (!args.maybe("--min") || !args.maybe("--max")) throw cli::UsageError("box needs --min and --max");
-    const auto a = args.getDoubles("--min", 3, 3), b = args.getDoubles("--max", 3, 3);
+  if (kind == "box" || kind == "radius") {
     BoxQuery q;
-    q.box_enu = Eigen::AlignedBox3d(Eigen::Vector3d(a[0], a[1], a[2]), Eigen::Vector3d(b[0], b[1], b[2]));
+    if (kind == "box") {
+      if (!args.maybe("--min") || !args.maybe("--max")) throw cli::UsageError("box needs --min and --max");
+      const auto a = args.getDoubles("--min", 3, 3), b = args.getDoubles("--max", 3, 3);
+      q.box_enu = Eigen::AlignedBox3d(Eigen::Vector3d(a[0], a[1], a[2]), Eigen::Vector3d(b[0], b[1], b[2]));
+    } else {
+      q.centre_enu = queryPoint(args, *map);
+      q.radius_m = args.getDouble("--radius-m");
+    }
     if (args.maybe("--class")) q.cls = classByName(*map, args.get("--class"));
     q.min_confidence = args.getDouble("--min-confidence");
     q.limit = static_cast<std::size_t>(std::max(1LL, args.getInt("--limit")));
@@ -115,10 +121,10 @@ int runQuery(const std::vector<std::string>& argv) {
     else printHits(hits, *map);
     return 0;
   }
-  throw cli::UsageError("KIND must be nearest, describe or box, not '" + kind + "'");
+  throw cli::UsageError("KIND must be nearest, describe, box or radius, not '" + kind + "'");
 }
 
-const cli::Registrar kRegister{{"query", "Ask a semantic map (nearest class, describe a place, box)", runQuery}};
+const cli::Registrar kRegister{{"query", "Ask a semantic map (nearest class, describe a place, box, radius)", runQuery}};
 
 }  // namespace
 }  // namespace semmap

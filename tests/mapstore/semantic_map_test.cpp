@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <random>
 #include <thread>
 
@@ -25,6 +26,15 @@ MapOptions optionsAt(const GeoPoint& origin, double resolution_m = 0.2) {
   o.resolution_m = resolution_m;
   o.tile_size_m = 16.0;  // small tiles so that a short street spans several
   return o;
+}
+
+/// Every voxel in `box` (of class `cls` when given), up to `limit`.
+BoxQuery boxQuery(const Eigen::AlignedBox3d& box, std::optional<ClassId> cls = std::nullopt, std::size_t limit = 1000000) {
+  BoxQuery q;
+  q.box_enu = box;
+  q.cls = cls;
+  q.limit = limit;
+  return q;
 }
 
 std::string freshPath(const std::string& tag) { return test::tempDir("mapstore-" + tag) + "/map.db"; }
@@ -109,11 +119,11 @@ TEST(SemanticMap, RoundTripThroughTheFileKeepsEveryVoxel) {
   {
     auto map = SemanticMap::open(path, optionsAt(scene.params().origin));
     ingest(*map, map->beginRun("street", "truth"), scene);
-    before = map->box({all, std::nullopt, 0.0, 1000000, 0});
+    before = map->box(boxQuery(all, std::nullopt, 1000000));
     info_before = map->info();
   }
   auto map = SemanticMap::open(path, MapOptions{});
-  const auto after = map->box({all, std::nullopt, 0.0, 1000000, 0});
+  const auto after = map->box(boxQuery(all, std::nullopt, 1000000));
   ASSERT_EQ(after.size(), before.size());
   for (std::size_t i = 0; i < after.size(); i += 97) {
     EXPECT_EQ(after[i].enu, before[i].enu);
@@ -175,7 +185,7 @@ TEST(SemanticMap, NearestMatchesBruteForceEverywhere) {
   std::vector<std::vector<Eigen::Vector3d>> of_leaf(cs.numLeaves());  // voxels by arg-max leaf
   std::size_t total = 0;
   for (std::size_t c = 0; c < cs.numLeaves(); ++c) {
-    for (const auto& v : map->box({all, ClassId(static_cast<std::uint8_t>(c)), 0.0, 1000000, 0}))
+    for (const auto& v : map->box(boxQuery(all, ClassId(static_cast<std::uint8_t>(c)), 1000000)))
       of_leaf[c].push_back(v.enu);
     total += of_leaf[c].size();
   }
@@ -233,6 +243,35 @@ TEST(SemanticMap, BoxQueryPagesDeterministically) {
   ASSERT_EQ(page.size(), 7u);
   for (std::size_t i = 0; i < page.size(); ++i) EXPECT_EQ(page[i].enu, all[i + 5].enu);
   q.box_enu = Eigen::AlignedBox3d();
+  EXPECT_THROW(map->box(q), Error);
+}
+
+TEST(SemanticMap, RadiusQueryReturnsExactlyTheVoxelsInTheSphere) {
+  test::StreetScene scene(shortStreet());
+  auto map = SemanticMap::open(freshPath("radius"), optionsAt(scene.params().origin));
+  ingest(*map, map->beginRun("street", "truth"), scene);
+  const Eigen::Vector3d centre(6, 3, 1);
+  const double r = 4.0;
+  const BoxQuery everything = boxQuery(Eigen::AlignedBox3d(Eigen::Vector3d(-100, -100, -10), Eigen::Vector3d(100, 100, 20)));
+  std::size_t inside = 0;
+  for (const auto& h : map->box(everything)) inside += (h.enu - centre).norm() <= r ? 1 : 0;
+  ASSERT_GT(inside, 50u);
+  BoxQuery q;
+  q.centre_enu = centre;
+  q.radius_m = r;
+  q.limit = 1000000;
+  const auto hits = map->box(q);
+  EXPECT_EQ(hits.size(), inside);
+  for (const auto& h : hits) EXPECT_NEAR(h.distance_m, (h.enu - centre).norm(), 1e-9);
+  q.cls = *map->classes().find("pavement");
+  const auto pavement = map->box(q);
+  EXPECT_GT(pavement.size(), 0u);
+  EXPECT_LT(pavement.size(), hits.size());
+  for (const auto& h : pavement) EXPECT_TRUE(map->classes().covers(h.cls, *q.cls)) << map->classes().info(h.cls).name;
+  q.radius_m = -1.0;
+  EXPECT_THROW(map->box(q), Error);
+  q.radius_m = 1.0;
+  q.centre_enu.x() = std::numeric_limits<double>::quiet_NaN();
   EXPECT_THROW(map->box(q), Error);
 }
 
@@ -323,7 +362,7 @@ TEST(SemanticMap, RemoveRunRebuildsFromTheOtherRuns) {
   // Reference: a map of run B alone.
   auto ref = SemanticMap::open(freshPath("remove-ref"), optionsAt(scene.params().origin));
   ingest(*ref, ref->beginRun("B", "noisy"), other);
-  const auto expected = ref->box({all, std::nullopt, 0.0, 1000000, 0});
+  const auto expected = ref->box(boxQuery(all, std::nullopt, 1000000));
 
   const auto path = freshPath("remove");
   {
@@ -333,7 +372,7 @@ TEST(SemanticMap, RemoveRunRebuildsFromTheOtherRuns) {
     ingest(*map, map->beginRun("B", "noisy"), other);
     map->removeRun(a);
     EXPECT_THROW(map->removeRun(a), Error);
-    const auto got = map->box({all, std::nullopt, 0.0, 1000000, 0});
+    const auto got = map->box(boxQuery(all, std::nullopt, 1000000));
     ASSERT_EQ(got.size(), expected.size());
     for (std::size_t i = 0; i < got.size(); ++i) {
       ASSERT_EQ(got[i].enu, expected[i].enu);
@@ -343,7 +382,7 @@ TEST(SemanticMap, RemoveRunRebuildsFromTheOtherRuns) {
     EXPECT_EQ(map->info().runs.size(), 1u);
   }
   auto reopened = SemanticMap::open(path, MapOptions{});
-  EXPECT_EQ(reopened->box({all, std::nullopt, 0.0, 1000000, 0}).size(), expected.size());
+  EXPECT_EQ(reopened->box(boxQuery(all, std::nullopt, 1000000)).size(), expected.size());
 }
 
 TEST(SemanticMap, TinyMemoryBudgetEvictsAndReloadsLazily) {
@@ -356,8 +395,8 @@ TEST(SemanticMap, TinyMemoryBudgetEvictsAndReloadsLazily) {
   tiny.flush_every_frames = 3;
   auto small = SemanticMap::open(freshPath("budget-tiny"), tiny);
   ingest(*small, small->beginRun("street", "noisy"), scene);
-  const auto a = big->box({all, std::nullopt, 0.0, 1000000, 0});
-  const auto b = small->box({all, std::nullopt, 0.0, 1000000, 0});
+  const auto a = big->box(boxQuery(all, std::nullopt, 1000000));
+  const auto b = small->box(boxQuery(all, std::nullopt, 1000000));
   ASSERT_EQ(a.size(), b.size());
   for (std::size_t i = 0; i < a.size(); ++i) {
     ASSERT_EQ(a[i].enu, b[i].enu);
@@ -426,7 +465,7 @@ TEST(SemanticMap, EveryQuerySeesAFrameInAllItsTilesOrInNone) {
   std::atomic<int> reads{0}, torn{0};
   auto reader = [&] {
     while (!done) {
-      const auto hits = map->box({all, std::nullopt, 0.0, 100, 0});
+      const auto hits = map->box(boxQuery(all, std::nullopt, 100));
       if (hits.size() == 2 && hits[0].observations != hits[1].observations) ++torn;
       if (hits.size() == 1) ++torn;
       ++reads;
@@ -442,7 +481,7 @@ TEST(SemanticMap, EveryQuerySeesAFrameInAllItsTilesOrInNone) {
   r2.join();
   EXPECT_EQ(torn.load(), 0);
   EXPECT_GT(reads.load(), 10);
-  const auto hits = map->box({all, std::nullopt, 0.0, 100, 0});
+  const auto hits = map->box(boxQuery(all, std::nullopt, 100));
   ASSERT_EQ(hits.size(), 2u);
   EXPECT_EQ(hits[0].observations, 150u);
 }
@@ -456,11 +495,11 @@ TEST(SemanticMap, DamagedTileTreesAndOldSchemasRebuildFromTheFrames) {
     auto map = SemanticMap::open(path, optionsAt(scene.params().origin));
     ingest(*map, map->beginRun("street", "noisy"), scene);
     map->flush();
-    before = map->box({all, std::nullopt, 0.0, 1000000, 0});
+    before = map->box(boxQuery(all, std::nullopt, 1000000));
   }
   ASSERT_GT(before.size(), 100u);
   auto same = [&](const SemanticMap& m) {
-    const auto after = m.box({all, std::nullopt, 0.0, 1000000, 0});
+    const auto after = m.box(boxQuery(all, std::nullopt, 1000000));
     ASSERT_EQ(after.size(), before.size());
     for (std::size_t i = 0; i < after.size(); ++i) {
       ASSERT_EQ(after[i].enu, before[i].enu);
@@ -630,7 +669,7 @@ TEST(SemanticMap, DamagedOrForeignFilesFailClearlyAndStayUntouched) {
   try {
     auto map = SemanticMap::open(truncated, MapOptions{});
     map->info();
-    map->box({Eigen::AlignedBox3d(Eigen::Vector3d(-99, -99, -9), Eigen::Vector3d(99, 99, 9)), std::nullopt, 0, 1000000, 0});
+    map->box(boxQuery(Eigen::AlignedBox3d(Eigen::Vector3d(-99, -99, -9), Eigen::Vector3d(99, 99, 9)), std::nullopt, 1000000));
     FAIL() << "truncated map opened and read without error";
   } catch (const Error& e) {
     EXPECT_EQ(e.kind(), ErrorKind::kCorrupt) << e.what();
