@@ -104,45 +104,42 @@ FrameVoxels aggregateScan(const LabelledScan& scan, const Eigen::Isometry3d& T_m
   frame.ray_cast = options.ray_cast;
   frame.max_range_m = static_cast<float>(options.max_range_m);
 
-  std::unordered_map<std::uint64_t, std::uint32_t> slot_of;
-  slot_of.reserve(n);
-  std::vector<std::uint64_t> codes;
-  std::vector<float> sums;  // slot-major, num_classes each
-  std::vector<std::uint32_t> counts;
+  // Voxel code of every usable point, then one pass over the points grouped by code (a sort
+  // instead of a hash map: the voxels come out in the order the record needs anyway).
+  struct Keyed {
+    std::uint64_t code;
+    std::uint32_t point;
+    bool operator<(const Keyed& o) const { return code < o.code || (code == o.code && point < o.point); }
+  };
+  std::vector<Keyed> keyed;
+  keyed.reserve(n);
   const double min_r2 = options.min_range_m * options.min_range_m, max_r2 = options.max_range_m * options.max_range_m;
   for (std::size_t i = 0; i < n; ++i) {
     const Eigen::Vector3d p_lidar = scan.points_lidar.row(static_cast<Eigen::Index>(i)).head<3>().cast<double>();
     const double r2 = p_lidar.squaredNorm();
     if (!(r2 >= min_r2 && r2 <= max_r2)) continue;
-    const auto post = scan.posterior.row(static_cast<Eigen::Index>(i));
-    if (!post.allFinite()) continue;
+    if (!scan.posterior.row(static_cast<Eigen::Index>(i)).allFinite()) continue;
     VoxelIndex g;
     if (!grid.indexOf(T_map_lidar * p_lidar, &g)) continue;
-    const std::uint64_t code = VoxelGrid::pack(g);
-    auto [it, inserted] = slot_of.try_emplace(code, static_cast<std::uint32_t>(codes.size()));
-    if (inserted) {
-      codes.push_back(code);
-      counts.push_back(0);
-      sums.resize(sums.size() + num_classes, 0.0f);
-    }
-    float* sum = &sums[std::size_t(it->second) * num_classes];
-    for (std::size_t c = 0; c < num_classes; ++c) sum[c] += post(static_cast<Eigen::Index>(c));
-    ++counts[it->second];
-    ++frame.points_used;
+    keyed.push_back({VoxelGrid::pack(g), static_cast<std::uint32_t>(i)});
   }
-
-  std::vector<std::uint32_t> order(codes.size());
-  for (std::uint32_t s = 0; s < order.size(); ++s) order[s] = s;
-  std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) { return codes[a] < codes[b]; });
-  frame.voxels.reserve(order.size());
+  std::sort(keyed.begin(), keyed.end());
+  frame.points_used = keyed.size();
   std::vector<float> mean(num_classes);
-  for (std::uint32_t s : order) {
+  for (std::size_t a = 0; a < keyed.size();) {
+    std::size_t b = a;
+    std::fill(mean.begin(), mean.end(), 0.0f);
+    for (; b < keyed.size() && keyed[b].code == keyed[a].code; ++b)
+      for (std::size_t c = 0; c < num_classes; ++c)
+        mean[c] += scan.posterior(static_cast<Eigen::Index>(keyed[b].point), static_cast<Eigen::Index>(c));
+    const auto count = static_cast<std::uint32_t>(b - a);
+    for (float& m : mean) m /= float(count);
     VoxelObservation v;
-    v.index = VoxelGrid::unpack(codes[s]);
-    v.points = static_cast<std::uint8_t>(std::min<std::uint32_t>(counts[s], 255));
-    for (std::size_t c = 0; c < num_classes; ++c) mean[c] = sums[s * num_classes + c] / float(counts[s]);
+    v.index = VoxelGrid::unpack(keyed[a].code);
+    v.points = static_cast<std::uint8_t>(std::min<std::uint32_t>(count, 255));
     quantiseTop3(mean, v);
     frame.voxels.push_back(v);
+    a = b;
   }
   return frame;
 }

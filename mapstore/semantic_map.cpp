@@ -163,7 +163,9 @@ class SemanticMapImpl final : public SemanticMap {
   /// never `keep`.
   void enforceSnapshotBudget(MapView& v, const TileKey* keep) const;
   void flushLocked();
-  void flushTile(Tile& t);
+  /// Writes a dirty tree back. `published`: the tree's state is the one the view shows (every
+  /// caller but removeRun, which writes rebuilt trees before publishing them).
+  void flushTile(Tile& t, bool published = true);
   LeafMask maskOf(ClassId node) const;
   VoxelHit hitOf(const VoxelIndex& index, const ClassBelief& belief, const LeafMask& mask, double distance) const;
   /// Entries of `v` whose bounds come within `box` (by key range when small, else all).
@@ -336,7 +338,7 @@ void SemanticMapImpl::removeRun(std::int64_t run_id) {
     if (!by_key.count(k)) continue;  // no frame touches it any more: deleted
     auto t = writerTile(k, seq);
     if (!t) continue;
-    flushTile(*t);
+    flushTile(*t, /*published=*/false);
     fresh.emplace_back(k, TileSnapshot::fromTile(*t, classes_));
   }
   std::lock_guard v(view_mutex_);
@@ -372,10 +374,18 @@ void SemanticMapImpl::flushLocked() {
   frames_since_flush_ = 0;
 }
 
-void SemanticMapImpl::flushTile(Tile& t) {
+void SemanticMapImpl::flushTile(Tile& t, bool published) {
   if (!t.dirty()) return;
+  // A published tile's snapshot holds the same voxels as the tree: its counts are the stats.
+  std::shared_ptr<const TileSnapshot> snap;
+  if (published) {
+    const auto v = view();
+    auto it = v->tiles.find(t.key());
+    if (it != v->tiles.end()) snap = it->second.snapshot;
+  }
+  const auto stats = snap ? Tile::statsBlob(snap->classCounts()) : t.statsBlob(classes_);
   const auto blob = t.serialise();
-  store_->writeTile(t.id(), t.appliedSeq(), blob, t.statsBlob(classes_));
+  store_->writeTile(t.id(), t.appliedSeq(), blob, stats);
   t.markClean();
 }
 

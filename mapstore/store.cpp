@@ -142,6 +142,9 @@ MapStore::MapStore(const std::string& path, const StoredMeta* create_meta) : pat
   db.exec("PRAGMA synchronous=NORMAL");
   db.exec("PRAGMA journal_size_limit=67108864");  // the WAL shrinks back to 64 MB after checkpoints
   db.exec("PRAGMA foreign_keys=ON");
+  // The writer's page cache: each frame inserts ~0.3 MB of records into B-trees whose inner
+  // pages it keeps re-reading; 16 MB (instead of SQLite's 2 MB) halves the commit time.
+  db.exec("PRAGMA cache_size=-16384");
   readMeta(db);
   reader_ = std::make_unique<sql::Database>(path, sql::Database::Mode::kReadWrite);
   reader_->exec("PRAGMA query_only=ON");

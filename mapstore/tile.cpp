@@ -142,8 +142,7 @@ std::vector<std::int64_t> Tile::classCounts(const ClassSet& classes) const {
   return counts;
 }
 
-std::vector<std::uint8_t> Tile::statsBlob(const ClassSet& classes) const {
-  const auto counts = classCounts(classes);
+std::vector<std::uint8_t> Tile::statsBlob(const std::vector<std::int64_t>& counts) {
   std::vector<std::uint8_t> out(counts.size() * 8);
   std::memcpy(out.data(), counts.data(), out.size());
   return out;

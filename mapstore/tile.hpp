@@ -30,7 +30,9 @@ class Tile {
   /// Serialised tree (inner occupancy updated, losslessly pruned) for the store.
   std::vector<std::uint8_t> serialise();
   /// Counts of labelled occupied voxels per class node (classCounts), as stored in tiles.stats.
-  std::vector<std::uint8_t> statsBlob(const ClassSet& classes) const;
+  std::vector<std::uint8_t> statsBlob(const ClassSet& classes) const { return statsBlob(classCounts(classes)); }
+  /// The same from counts already known (a TileSnapshot's, which saves walking the tree).
+  static std::vector<std::uint8_t> statsBlob(const std::vector<std::int64_t>& counts);
   static std::vector<std::int64_t> parseStats(std::span<const std::uint8_t> blob);
 
   /// A voxel the last apply() changed: its global index and its full-depth leaf now. The
