@@ -5,7 +5,6 @@
 #include <cmath>
 #include <cstring>
 #include <map>
-#include <unordered_map>
 #include <unordered_set>
 
 #include "mapstore/fusion.hpp"
