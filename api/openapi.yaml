@@ -16,6 +16,8 @@ info:
       bodies never carry internals.
     * Reads are open unless the server is configured with closed reads (then send
       `Authorization: Bearer <read or write token>`); uploads always need the write token.
+    * `OPTIONS` on any path answers 204 with `Allow`; origins listed in the server's
+      `http.cors_origins` also get CORS headers (docs/api.md, "Security").
     * Deployment, limits and the reverse-proxy set-up are in docs/api.md.
   license:
     name: see repository

@@ -94,6 +94,10 @@ bool ApiOptions::isValid(std::string* why) const {
     return fail("reads are closed but no read or write token is configured");
   if (query.max_k < 1 || query.max_page < 1 || query.default_page > query.max_page)
     return fail("query limits: max_k and max_page must be positive, default_page <= max_page");
+  for (const auto& o : cors_origins)
+    if (o != "*" && (o.find("://") == std::string::npos || o.find_first_of(" \t\r\n,") != std::string::npos ||
+                     o.back() == '/'))
+      return fail("cors_origins: '" + o + "' is not an origin (scheme://host[:port], or *)");
   return true;
 }
 
@@ -155,6 +159,47 @@ struct ApiServer::Impl {
     return errorReply(internalError());
   }
 
+  /// The origin to echo in Access-Control-Allow-Origin, if the request's Origin is allowed.
+  std::optional<std::string> allowedOrigin(const httplib::Request& req) const {
+    if (options.cors_origins.empty() || !req.has_header("Origin")) return std::nullopt;
+    const std::string origin = req.get_header_value("Origin");
+    for (const auto& o : options.cors_origins)
+      if (o == "*" || o == origin) return origin;
+    return std::nullopt;
+  }
+
+  void addCors(const httplib::Request& req, httplib::Response& res) const {
+    if (options.cors_origins.empty()) return;
+    res.set_header("Vary", "Origin");
+    if (const auto origin = allowedOrigin(req)) res.set_header("Access-Control-Allow-Origin", *origin);
+  }
+
+  /// OPTIONS: which methods a route takes (RFC 9110 §9.3.7) and, for an allowed origin, the
+  /// CORS preflight answer. Unknown paths are 404 like any other method.
+  void answerOptions(const httplib::Request& req, httplib::Response& res) {
+    const std::string& p = req.path;
+    std::string allow;
+    if (p == "/v1/frames") {
+      allow = "POST, OPTIONS";
+    } else if (p.rfind("/v1/", 0) == 0 || p == "/metrics" || p == "/" || p == "/index.html" || p.rfind("/web/", 0) == 0) {
+      allow = "GET, HEAD, OPTIONS";
+    }
+    if (allow.empty()) {
+      metrics.observeRequest("(options)", 404, 0.0);
+      apply(errorReply(errorForBareStatus(404)), res);
+      return;
+    }
+    res.status = 204;
+    res.set_header("Allow", allow);
+    addCors(req, res);
+    if (allowedOrigin(req)) {
+      res.set_header("Access-Control-Allow-Methods", allow);
+      res.set_header("Access-Control-Allow-Headers", "Authorization, Content-Type");
+      res.set_header("Access-Control-Max-Age", "600");
+    }
+    metrics.observeRequest("(options)", 204, 0.0);
+  }
+
   /// Every route goes through here: access check, the one error mapping, metrics.
   template <class F>
   httplib::Server::Handler wrap(const char* route, Access access, F handler) {
@@ -184,6 +229,7 @@ struct ApiServer::Impl {
         reply = errorReply(internalError());
       }
       apply(reply, res);
+      addCors(req, res);
       counters->observe(res.status, std::chrono::duration<double>(Clock::now() - t0).count());
     };
   }
@@ -279,6 +325,7 @@ struct ApiServer::Impl {
     http->Get(R"(/(|index\.html|web/[a-z_]+\.(?:js|css|html)))", wrap("/ (viewer)", Access::kOpen, [this](const httplib::Request& r) {
       return staticFile(r.path);
     }));
+    http->Options(R"(/.*)", [this](const httplib::Request& req, httplib::Response& res) { answerOptions(req, res); });
   }
 
   Reply postFrame(const httplib::Request& req) const {

@@ -4,6 +4,7 @@
 //   GET  /v1/health  /v1/map  /v1/classes  /v1/nearest  /v1/voxels  /v1/describe
 //   GET  /v1/costmap  /v1/export  /v1/frames/{id}  /metrics  /  (viewer)
 //   POST /v1/frames  (bearer write token)
+//   OPTIONS on any route: 204 with Allow (and the CORS preflight answer for allowed origins)
 // The contract of every endpoint is api/openapi.yaml; docs/api.md explains deployment.
 //
 // Threading: run() serves on a pool of connection threads; every handler only reads the map
@@ -12,6 +13,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "api/endpoints.hpp"
 #include "api/frame_sink.hpp"
@@ -45,6 +47,10 @@ struct ApiOptions {
   FrameLimits frames;
   /// Folder with the viewer (index.html, viewer.js, viewer.css); empty = no viewer.
   std::string web_dir;
+  /// Browser origins (scheme://host[:port]) allowed to call the API from another site (CORS),
+  /// e.g. a planner UI; "*" allows any origin. Empty (default): no CORS headers, browsers keep
+  /// other sites out. Tokens still apply: CORS only lets a page read what it may request.
+  std::vector<std::string> cors_origins;
 
   bool isValid(std::string* why = nullptr) const;
 };

@@ -180,6 +180,14 @@ void readHttp(Section s, api::ApiOptions& h) {
   s.readNumber("max_request_line_bytes", c.limits.max_request_line_bytes, 64, 1 << 20);
   s.readNumber("max_head_bytes", c.limits.max_head_bytes, 64, 1 << 24);
   s.readString("web_dir", h.web_dir);
+  if (const json* v = s.get("cors_origins")) {
+    if (!v->is_array()) badConfig(s.path("cors_origins"), "must be an array of origins");
+    h.cors_origins.clear();
+    for (const auto& o : *v) {
+      if (!o.is_string()) badConfig(s.path("cors_origins"), "must be an array of strings");
+      h.cors_origins.push_back(o.get<std::string>());
+    }
+  }
   s.rejectUnknown();
 }
 

@@ -248,6 +248,38 @@ TEST_F(ServerTest, ClosedReadsNeedAToken) {
   EXPECT_EQ(c.Get("/v1/health")->status, 200);
 }
 
+TEST_F(ServerTest, OptionsListsTheMethodsAndAnswersCorsPreflightsForAllowedOrigins) {
+  {
+    Served s(map_, options(), &sink_);  // no CORS configured
+    auto c = s.client();
+    const auto r = c.Options("/v1/nearest");
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 204);
+    EXPECT_EQ(r->get_header_value("Allow"), "GET, HEAD, OPTIONS");
+    EXPECT_EQ(c.Options("/v1/frames")->get_header_value("Allow"), "POST, OPTIONS");
+    EXPECT_EQ(c.Options("/nowhere")->status, 404);
+    const auto get = c.Get("/v1/health", {{"Origin", "https://ui.example"}});
+    EXPECT_FALSE(get->has_header("Access-Control-Allow-Origin"));
+  }
+  ApiOptions o = options();
+  o.cors_origins = {"https://ui.example"};
+  Served s(map_, o, &sink_);
+  auto c = s.client();
+  const auto pre = c.Options("/v1/nearest", {{"Origin", "https://ui.example"}, {"Access-Control-Request-Method", "GET"}});
+  ASSERT_TRUE(pre);
+  EXPECT_EQ(pre->status, 204);
+  EXPECT_EQ(pre->get_header_value("Access-Control-Allow-Origin"), "https://ui.example");
+  EXPECT_NE(pre->get_header_value("Access-Control-Allow-Headers").find("Authorization"), std::string::npos);
+  const auto get = c.Get("/v1/nearest?class=pavement&x=0&y=0", {{"Origin", "https://ui.example"}});
+  EXPECT_EQ(get->status, 200);
+  EXPECT_EQ(get->get_header_value("Access-Control-Allow-Origin"), "https://ui.example");
+  EXPECT_EQ(get->get_header_value("Vary"), "Origin");
+  const auto other = c.Get("/v1/nearest?class=pavement&x=0&y=0", {{"Origin", "https://evil.example"}});
+  EXPECT_FALSE(other->has_header("Access-Control-Allow-Origin"));
+  const auto other_pre = c.Options("/v1/nearest", {{"Origin", "https://evil.example"}});
+  EXPECT_FALSE(other_pre->has_header("Access-Control-Allow-Methods"));
+}
+
 TEST_F(ServerTest, MetricsCountRequestsByRouteAndStatus) {
   Served s(map_, options(), &sink_);
   auto c = s.client();
@@ -343,6 +375,12 @@ TEST(ApiOptions, ValidatesItself) {
   o = ApiOptions{};
   o.port = 70000;
   EXPECT_FALSE(o.isValid(&why));
+  o = ApiOptions{};
+  o.cors_origins = {"https://ui.example", "*"};
+  EXPECT_TRUE(o.isValid(&why)) << why;
+  o.cors_origins = {"ui.example"};
+  EXPECT_FALSE(o.isValid(&why));
+  EXPECT_NE(why.find("cors_origins"), std::string::npos);
 }
 
 }  // namespace

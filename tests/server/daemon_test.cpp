@@ -40,7 +40,8 @@ TEST(ApplyConfigFile, ReadsEverySection) {
       "map_options": {"memory_budget_mb": 64, "flush_every_frames": 200, "warm_up_s": 0},
       "ingest": {"queue_capacity": 3, "workers": 2, "replay_speed": 0, "loop_source": true, "worker_nice": 5,
                  "worker_policy": "fifo"},
-      "http": {"profile": "httplib-defaults", "threads": 32, "keep_alive_timeout_s": 1.5, "max_body_mb": 8},
+      "http": {"profile": "httplib-defaults", "threads": 32, "keep_alive_timeout_s": 1.5, "max_body_mb": 8,
+               "cors_origins": ["https://ui.example"]},
       "auth": {"write_token": "w", "reads_open": false, "read_token": "r"},
       "limits": {"max_k": 10, "max_box_extent_m": 500}
     })"),
@@ -62,6 +63,7 @@ TEST(ApplyConfigFile, ReadsEverySection) {
   EXPECT_EQ(c.http.connection.threads, 32u);
   EXPECT_EQ(c.http.connection.keep_alive_timeout_ms, 1500);
   EXPECT_EQ(c.http.connection.limits.max_body_bytes, 8u << 20);
+  EXPECT_EQ(c.http.cors_origins, std::vector<std::string>{"https://ui.example"});
   EXPECT_FALSE(c.http.access.reads_open);
   EXPECT_EQ(c.http.query.max_k, 10);
   EXPECT_DOUBLE_EQ(c.http.query.box.max_extent_m, 500);
@@ -76,6 +78,7 @@ TEST(ApplyConfigFile, NamesUnknownKeysWrongTypesAndBadValues) {
   expectConfigError(R"({"map_create": {"origin": [95, 0, 0]}})", "map_create.origin");
   expectConfigError(R"({"http": {"profile": "fast"}})", "http.profile");
   expectConfigError(R"({"ingest": {"worker_policy": "realtime"}})", "ingest.worker_policy");
+  expectConfigError(R"({"http": {"cors_origins": "https://ui.example"}})", "http.cors_origins");
   expectConfigError(R"({"listen": "localhost"})", "listen");
   expectConfigError(R"({"mapp": "x.db"})", "mapp");
   expectConfigError("{not json", "not valid JSON");
