@@ -344,6 +344,7 @@ bool ConnectionOptions::isValid(std::string* why) const {
   if (max_requests_per_connection == 0) return fail("max_requests_per_connection must be positive");
   if (threads == 0 || threads > 4096) return fail("threads must be 1..4096");
   if (listen_backlog <= 0) return fail("listen_backlog must be positive");
+  if (max_active_requests > 4096) return fail("max_active_requests must be 0..4096");
   return true;
 }
 
@@ -354,6 +355,8 @@ GuardedServer::GuardedServer(ConnectionOptions options, RejectionObserver on_rej
   if (::pipe2(stop_pipe_, O_CLOEXEC | O_NONBLOCK) != 0)
     throw Error(ErrorKind::kIo, "http", std::string("cannot create stop pipe: ") + std::strerror(errno));
   new_task_queue = [this] { return new SheddingPool(options_.threads, options_.max_waiting_connections); };
+  if (options_.max_active_requests > 0)
+    admission_ = std::make_unique<std::counting_semaphore<>>(static_cast<std::ptrdiff_t>(options_.max_active_requests));
   set_socket_options([](socket_t sock) {
     int yes = 1;
     ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
@@ -434,6 +437,15 @@ void GuardedServer::serveConnection(socket_t sock) {
     const auto head = conn.readHead(served == 0 ? options_.head_timeout_ms : options_.keep_alive_timeout_ms);
     if (head.state == Connection::HeadState::kRejected) return refuse(sock, head.rejection);
     if (head.state != Connection::HeadState::kHead) break;
+    // Admission: at most max_active_requests requests are processed at once; the others wait
+    // here with their head read (the slot is released before the next head is awaited).
+    struct Slot {
+      std::counting_semaphore<>* s;
+      explicit Slot(std::counting_semaphore<>* sem) : s(sem) { if (s) s->acquire(); }
+      ~Slot() { if (s) s->release(); }
+      Slot(const Slot&) = delete;
+      Slot& operator=(const Slot&) = delete;
+    } slot(admission_.get());
     HeadCheck check = checkHead(conn.front(head.head_bytes), options_.limits);
     if (check.rejection) return refuse(sock, *check.rejection);
 

@@ -25,6 +25,8 @@
 #include <atomic>
 #include <cstddef>
 #include <functional>
+#include <memory>
+#include <semaphore>
 #include <string>
 
 #include "api/http_options.hpp"
@@ -60,6 +62,8 @@ class GuardedServer : public httplib::Server {
   RejectionObserver on_reject_;
   std::atomic<bool> stopping_{false};
   std::atomic<std::size_t> active_{0};
+  /// Admission of requests to processing (ConnectionOptions::max_active_requests; null: none).
+  std::unique_ptr<std::counting_semaphore<>> admission_;
   int stop_pipe_[2] = {-1, -1};  // written once on shutdown: wakes every idle connection
 };
 

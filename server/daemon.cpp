@@ -164,6 +164,7 @@ void readHttp(Section s, api::ApiOptions& h) {
   auto& c = h.connection;
   s.readNumber("threads", c.threads, 1, 4096);
   s.readNumber("max_waiting_connections", c.max_waiting_connections, 0, 1'000'000);
+  s.readNumber("max_active_requests", c.max_active_requests, 0, 4096);
   s.readNumber("listen_backlog", c.listen_backlog, 1, 65535);
   s.readNumber("keep_alive_max_requests", c.max_requests_per_connection, 1, 1e12);
   s.readSecondsAsMs("keep_alive_timeout_s", c.keep_alive_timeout_ms, 0.001, 3600);

@@ -11,7 +11,8 @@
 # between runs: the map, log and points are built once), SEMMAP_BENCH_DURATION [s per wrk
 # run], SEMMAP_BENCH_CONNECTIONS, SEMMAP_BENCH_RUNS, SEMMAP_BENCH_DRIVE (sim: URI of the
 # 1 km drive), SEMMAP_BENCH_LIVE_FRAMES (frames of that drive replayed live, A:B),
-# SEMMAP_BENCH_INGEST (extra keys of the config's "ingest" section, e.g. '"worker_nice": 5').
+# SEMMAP_BENCH_INGEST (extra keys of the config's "ingest" section, e.g. '"worker_nice": 5'),
+# SEMMAP_BENCH_HTTP (extra keys of the "http" section, e.g. '"max_active_requests": 1').
 # Measure on a quiet machine (`uptime`): the script prints the load it started with.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -26,6 +27,8 @@ DRIVE=${SEMMAP_BENCH_DRIVE:-"sim:street?frames=250&length_m=1000&seed=7"}
 LIVE_FRAMES=${SEMMAP_BENCH_LIVE_FRAMES:-0:100}
 # Extra "ingest" keys of the daemon's config for every run, e.g. '"worker_nice": 5'.
 INGEST_EXTRA=${SEMMAP_BENCH_INGEST:-}
+# Extra "http" keys for the hardened runs, e.g. '"max_active_requests": 1'.
+HTTP_EXTRA=${SEMMAP_BENCH_HTTP:-}
 MODEL=${SEMMAP_MODEL:-models/default.smm}
 SEMMAP="$BUILD/server/semmap"
 SEMMAPD="$BUILD/server/semmapd"
@@ -78,7 +81,7 @@ start_daemon() {  # $1 = profile, $2 = "live" or "read-only"
   rm -f "$OUT"/run.db*
   for f in "$OUT"/1km.db*; do cp "$f" "${f/1km.db/run.db}"; done
   cat > "$OUT/$profile.json" <<JSON
-{"http": {"profile": "$profile"},
+{"http": {"profile": "$profile"${HTTP_EXTRA:+, $HTTP_EXTRA}},
  "ingest": {"replay_speed": 1, "loop_source": true, "queue_capacity": 8, "workers": 1${INGEST_EXTRA:+, $INGEST_EXTRA}}}
 JSON
   # (map_options stay at the daemon's defaults: the numbers are what a user gets.)

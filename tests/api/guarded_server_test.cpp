@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <functional>
 #include <thread>
 
 #include "pipeline/error.hpp"
@@ -31,7 +32,9 @@ ConnectionOptions fastOptions() {
 /// A GuardedServer with three routes, listening on a free loopback port.
 class Running {
  public:
-  explicit Running(ConnectionOptions options = fastOptions())
+  /// `extra_routes` are added before the server starts listening.
+  explicit Running(ConnectionOptions options = fastOptions(),
+                   const std::function<void(GuardedServer&)>& extra_routes = {})
       : server_(std::move(options), [this](const HeadRejection& r) {
           rejected_++;
           last_reason_ = r.reason;
@@ -43,6 +46,7 @@ class Running {
     server_.Post("/echo", [](const httplib::Request& req, httplib::Response& res) {
       res.set_content(std::to_string(req.body.size()), "text/plain");
     });
+    if (extra_routes) extra_routes(server_);
     port_ = server_.bindTo("127.0.0.1", 0);
     thread_ = std::thread([this] { server_.listen_after_bind(); });
   }
@@ -272,6 +276,46 @@ TEST(ConnectionOptions, ValidatesItself) {
   EXPECT_FALSE(bad.isValid(&why));
   EXPECT_NE(why.find("threads"), std::string::npos);
   EXPECT_THROW({ GuardedServer server(bad); }, Error);
+}
+
+}  // namespace
+}  // namespace semmap::api
+
+namespace semmap::api {
+namespace {
+
+/// Most requests in a /slow handler at the same moment, over `clients` parallel clients.
+int mostAtOnce(ConnectionOptions options, int clients) {
+  std::atomic<int> now{0}, most{0};
+  Running s(std::move(options), [&](GuardedServer& server) {
+    server.Get("/slow", [&](const httplib::Request&, httplib::Response& res) {
+      const int n = ++now;
+      for (int m = most.load(); n > m && !most.compare_exchange_weak(m, n);) {
+      }
+      std::this_thread::sleep_for(30ms);
+      --now;
+      res.set_content("slow", "text/plain");
+    });
+  });
+  std::vector<std::thread> threads;
+  std::atomic<int> ok{0};
+  for (int i = 0; i < clients; ++i)
+    threads.emplace_back([&] {
+      for (int k = 0; k < 3; ++k) ok += simpleGet(s.port(), "/slow") == 200 ? 1 : 0;
+    });
+  for (auto& t : threads) t.join();
+  EXPECT_EQ(ok.load(), clients * 3);
+  return most.load();
+}
+
+TEST(GuardedServer, AdmitsAtMostMaxActiveRequestsAtOnce) {
+  ConnectionOptions limited = fastOptions();
+  limited.max_active_requests = 1;
+  EXPECT_EQ(mostAtOnce(limited, 4), 1);
+  EXPECT_GT(mostAtOnce(fastOptions(), 4), 1);  // unlimited: they overlap
+  ConnectionOptions bad = fastOptions();
+  bad.max_active_requests = 5000;
+  EXPECT_FALSE(bad.isValid());
 }
 
 }  // namespace
