@@ -8,7 +8,6 @@ target_link_libraries(semmap_drivers
 
 # real datasets, point clouds, logs, format detection
 target_sources(semmap_drivers PRIVATE
-  crc32.cpp
   dataset_files.cpp
   extrinsic.cpp
   kitti_calib.cpp

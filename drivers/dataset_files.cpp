@@ -10,7 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <system_error>
 
-#include "drivers/crc32.hpp"
+#include "pipeline/crc32.hpp"
 #include "pipeline/error.hpp"
 
 namespace semmap {

@@ -10,7 +10,7 @@
 #include <span>
 #include <string>
 
-#include "drivers/crc32.hpp"
+#include "pipeline/crc32.hpp"
 #include "drivers/source.hpp"
 
 namespace semmap {

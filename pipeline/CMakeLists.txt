@@ -29,6 +29,7 @@ target_sources(semmap_pipeline PRIVATE
   ground_split.cpp
   platt.cpp
   svm.cpp
+  crc32.cpp
   model.cpp
   training.cpp
   metrics.cpp

@@ -11,6 +11,7 @@
 #include <ostream>
 #include <sstream>
 
+#include "pipeline/crc32.hpp"
 #include "pipeline/error.hpp"
 
 namespace semmap {
@@ -34,24 +35,6 @@ const char* toString(Branch branch) {
   return "unknown";
 }
 
-namespace model_file {
-
-std::uint32_t crc32(std::string_view bytes) {
-  static const std::array<std::uint32_t, 256> table = [] {
-    std::array<std::uint32_t, 256> t{};
-    for (std::uint32_t i = 0; i < 256; ++i) {
-      std::uint32_t c = i;
-      for (int k = 0; k < 8; ++k) c = (c & 1u) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
-      t[i] = c;
-    }
-    return t;
-  }();
-  std::uint32_t crc = 0xFFFFFFFFu;
-  for (unsigned char b : bytes) crc = table[(crc ^ b) & 0xFFu] ^ (crc >> 8);
-  return crc ^ 0xFFFFFFFFu;
-}
-
-}  // namespace model_file
 
 namespace {
 
@@ -712,7 +695,7 @@ void Model::write(std::ostream& out) const {
   for (char ch : kMagic) header.u8(static_cast<std::uint8_t>(ch));
   header.u32(kFormatVersion);
   header.u64(payload.size());
-  header.u32(model_file::crc32(payload));
+  header.u32(crc32(payload));
   out.write(header.bytes().data(), static_cast<std::streamsize>(header.bytes().size()));
   out.write(payload.data(), static_cast<std::streamsize>(payload.size()));
   if (!out) throw Error(ErrorKind::kIo, "model", "writing the model stream failed");
@@ -749,7 +732,7 @@ Model Model::read(std::istream& in, const std::string& source_name) {
       throw Error(ErrorKind::kCorrupt, source_name, "truncated payload (" + std::to_string(at + static_cast<std::size_t>(in.gcount())) +
                                                         " of " + std::to_string(size) + " bytes)");
   }
-  if (model_file::crc32(payload) != crc) throw Error(ErrorKind::kCorrupt, source_name, "checksum mismatch");
+  if (crc32(payload) != crc) throw Error(ErrorKind::kCorrupt, source_name, "checksum mismatch");
 
   ModelContents contents = decodePayload(payload, source_name);
   std::string why;

@@ -170,8 +170,6 @@ namespace model_file {
 inline constexpr std::size_t kHeaderSize = 8 + 4 + 8 + 4;
 /// The reader refuses payloads larger than this (a hostile size must not allocate).
 inline constexpr std::uint64_t kMaxPayloadBytes = 256ull << 20;
-/// CRC-32 (IEEE 802.3, reflected, as zlib's crc32).
-std::uint32_t crc32(std::string_view bytes);
 }  // namespace model_file
 
 }  // namespace semmap

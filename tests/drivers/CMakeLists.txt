@@ -2,7 +2,6 @@ semmap_add_test_suite(semmap_drivers_tests LIBS semmap::drivers)
 
 # real datasets, point clouds, logs, malformed-input suite
 target_sources(semmap_drivers_tests PRIVATE
-  crc32_test.cpp
   dataset_files_test.cpp
   extrinsic_test.cpp
   kitti_calib_test.cpp

@@ -22,6 +22,7 @@ target_sources(semmap_pipeline_tests PRIVATE
   ground_split_test.cpp
   platt_test.cpp
   svm_test.cpp
+  crc32_test.cpp
   model_test.cpp
   training_test.cpp
   metrics_test.cpp

@@ -6,6 +6,7 @@
 #include <random>
 #include <sstream>
 
+#include "pipeline/crc32.hpp"
 #include "pipeline/error.hpp"
 
 namespace semmap {
@@ -320,7 +321,7 @@ TEST(ModelFile, HostileFieldsWithValidChecksumNeverCrash) {
     for (std::size_t at = h; at + 4 <= bytes.size(); ++at) {
       std::string bad = bytes;
       for (int k = 0; k < 4; ++k) bad[at + static_cast<std::size_t>(k)] = static_cast<char>(pattern >> (8 * k));
-      const std::uint32_t crc = model_file::crc32(std::string_view(bad).substr(h));
+      const std::uint32_t crc = crc32(std::string_view(bad).substr(h));
       for (int k = 0; k < 4; ++k) bad[h - 4 + static_cast<std::size_t>(k)] = static_cast<char>(crc >> (8 * k));
       try {
         const Model m = readBytes(bad);
@@ -356,7 +357,7 @@ TEST(ModelFile, HeaderChecks) {
   expectCorrupt(bad, "huge payload size");
 }
 
-TEST(ModelFile, Crc32MatchesTheStandardCheckValue) { EXPECT_EQ(model_file::crc32("123456789"), 0xCBF43926u); }
+TEST(ModelFile, Crc32MatchesTheStandardCheckValue) { EXPECT_EQ(crc32("123456789"), 0xCBF43926u); }
 
 }  // namespace
 }  // namespace semmap

@@ -1,4 +1,4 @@
-#include "drivers/crc32.hpp"
+#include "pipeline/crc32.hpp"
 
 #include <array>
 
