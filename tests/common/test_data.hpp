@@ -6,7 +6,21 @@
 #include <optional>
 #include <string>
 
+#include "pipeline/error.hpp"
+
 namespace semmap::test {
+
+/// Runs `f` and returns the Error it throws (fails the test if it throws nothing).
+template <typename F>
+Error errorOf(F f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e;
+  }
+  ADD_FAILURE() << "expected semmap::Error";
+  return Error(ErrorKind::kInternal, "", "none thrown");
+}
 
 /// The repository root (for tests/data, models/, data/).
 std::string sourceDir();

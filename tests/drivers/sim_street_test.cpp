@@ -20,16 +20,7 @@ const std::string kFast = "sim:street?width=310&height=94&beams=32&azimuth_step_
 
 SimStreetSource open(const std::string& uri) { return SimStreetSource(SimStreetParams::fromUri(uri), uri); }
 
-template <typename F>
-Error errorOf(F f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e;
-  }
-  ADD_FAILURE() << "expected semmap::Error";
-  return Error(ErrorKind::kInternal, "", "none thrown");
-}
+using ::semmap::test::errorOf;
 
 bool identical(const Frame& a, const Frame& b) {
   return a.stamp_ns == b.stamp_ns && a.id == b.id && cv::norm(a.image_bgr, b.image_bgr, cv::NORM_INF) == 0.0 &&

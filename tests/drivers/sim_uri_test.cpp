@@ -3,21 +3,12 @@
 #include <gtest/gtest.h>
 
 #include "pipeline/error.hpp"
+#include "tests/common/test_data.hpp"
 
 namespace semmap::sim {
 namespace {
 
-/// Runs `f` and returns the Error it throws (fails the test if it throws nothing).
-template <typename F>
-Error errorOf(F f) {
-  try {
-    f();
-  } catch (const Error& e) {
-    return e;
-  }
-  ADD_FAILURE() << "expected semmap::Error";
-  return Error(ErrorKind::kInternal, "", "none thrown");
-}
+using ::semmap::test::errorOf;
 
 TEST(SimUri, ParsesTypedValues) {
   UriQuery q("sim:street?frames=20&length_m=12.5&seed=18446744073709551615&flag=off&mode=b&origin=51.7,-1.25,60",
