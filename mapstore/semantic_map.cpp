@@ -88,7 +88,6 @@ struct MapView {
 struct WriterTile {
   std::shared_ptr<Tile> tile;
   std::uint64_t last_used = 0;
-  std::size_t bytes = 0;
 };
 
 class SemanticMapImpl final : public SemanticMap {
@@ -138,8 +137,9 @@ class SemanticMapImpl final : public SemanticMap {
   mutable std::shared_ptr<const MapView> view_;
   mutable std::atomic<std::uint64_t> tick_{0};  // LRU clock
   std::unordered_map<TileKey, WriterTile, TileKeyHash> writer_tiles_;
-  std::size_t writer_bytes_ = 0;
-  std::atomic<std::size_t> writer_bytes_estimate_{0};  // writer_bytes_ for readers (info)
+  /// Size of the writer's trees as of the last enforceWriterBudget() (for info(); trees grow
+  /// with every frame, so the writer recounts them there rather than keeping a running sum).
+  std::atomic<std::size_t> writer_bytes_{0};
   std::size_t frames_since_flush_ = 0;
 
   std::shared_ptr<const MapView> view() const {
@@ -318,10 +318,7 @@ void SemanticMapImpl::removeRun(std::int64_t run_id) {
   std::lock_guard w(writer_mutex_);
   const std::vector<TileKey> reset = store_->removeRun(run_id);
   for (const TileKey& k : reset) {
-    auto it = writer_tiles_.find(k);
-    if (it == writer_tiles_.end()) continue;
-    writer_bytes_ -= it->second.bytes;
-    writer_tiles_.erase(it);
+    writer_tiles_.erase(k);
   }
   std::vector<StoredTile> rows;
   std::int64_t seq = 0;
@@ -422,25 +419,23 @@ std::shared_ptr<Tile> SemanticMapImpl::writerTile(const TileKey& key, std::int64
   if (it == writer_tiles_.end()) {
     auto t = loadTree(key, up_to_seq);
     if (!t) return nullptr;
-    WriterTile wt{t, 0, t->memoryBytes()};
-    writer_bytes_ += wt.bytes;
-    it = writer_tiles_.emplace(key, std::move(wt)).first;
+    it = writer_tiles_.emplace(key, WriterTile{std::move(t), 0}).first;
   }
   it->second.last_used = ++tick_;
   return it->second.tile;
 }
 
 void SemanticMapImpl::enforceWriterBudget() {
-  writer_bytes_ = 0;
-  for (auto& [k, wt] : writer_tiles_) writer_bytes_ += (wt.bytes = wt.tile->memoryBytes());
-  while (writer_bytes_ > writerBudget() && writer_tiles_.size() > 1) {
+  std::size_t bytes = 0;
+  for (const auto& [k, wt] : writer_tiles_) bytes += wt.tile->memoryBytes();
+  while (bytes > writerBudget() && writer_tiles_.size() > 1) {
     auto victim = std::min_element(writer_tiles_.begin(), writer_tiles_.end(),
                                    [](const auto& a, const auto& b) { return a.second.last_used < b.second.last_used; });
+    bytes -= victim->second.tile->memoryBytes();
     flushTile(*victim->second.tile);
-    writer_bytes_ -= victim->second.bytes;
     writer_tiles_.erase(victim);
   }
-  writer_bytes_estimate_ = writer_bytes_;
+  writer_bytes_ = bytes;
 }
 
 void SemanticMapImpl::enforceSnapshotBudget(MapView& v, const TileKey* keep) const {
@@ -785,7 +780,7 @@ MapInfo SemanticMapImpl::info() const {
     for (std::size_t i = 0; i < std::min(c.size(), counts.size()); ++i) counts[i] += c[i];
   }
   for (const auto& [k, e] : v->tiles) mi.loaded_tiles += e.snapshot ? 1 : 0;
-  mi.writer_bytes = static_cast<std::int64_t>(writer_bytes_estimate_.load());
+  mi.writer_bytes = static_cast<std::int64_t>(writer_bytes_.load());
   mi.loaded_bytes = static_cast<std::int64_t>(v->snapshot_bytes) + mi.writer_bytes;
   for (std::size_t i = 0; i < counts.size(); ++i) {
     mi.class_voxel_counts.emplace_back(classes_.info(ClassId(static_cast<std::uint8_t>(i))).name, counts[i]);
