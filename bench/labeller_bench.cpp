@@ -151,11 +151,14 @@ void BM_AppearanceOfAllPoi(benchmark::State& state) {
 }
 BENCHMARK(BM_AppearanceOfAllPoi)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
-/// Felzenszwalb-Huttenlocher at image scale arg/100.
+/// Felzenszwalb-Huttenlocher of the whole image at scale arg0/100; arg1 0: semmap's
+/// implementation (default), 1: OpenCV's GraphSegmentation (the reference), same run.
 void BM_ImageSegmentation(benchmark::State& state) {
   SEMMAP_NEED_FRAME(state);
   SegmentationOptions options = kDefaults.segmentation;
   options.scale = static_cast<double>(state.range(0)) / 100.0;
+  options.implementation = state.range(1) == 1 ? SegmentationOptions::Implementation::kOpenCV
+                                               : SegmentationOptions::Implementation::kSemmap;
   ImageSegmentation seg;
   for (auto _ : state) {
     seg = segmentImage(frame->image_bgr, options);
@@ -163,7 +166,7 @@ void BM_ImageSegmentation(benchmark::State& state) {
   }
   state.counters["segments"] = seg.num_segments;
 }
-BENCHMARK(BM_ImageSegmentation)->Arg(50)->Arg(100)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_ImageSegmentation)->ArgsProduct({{50, 100}, {0, 1}})->Unit(benchmark::kMillisecond);
 
 void BM_SampleAndVote(benchmark::State& state) {
   SEMMAP_NEED_FRAME(state);

@@ -20,6 +20,7 @@ target_sources(semmap_pipeline PRIVATE
   projection.cpp
   appearance.cpp
   segmentation.cpp
+  fh_segmentation.cpp
   vote.cpp
   labeller.cpp
 )

@@ -254,6 +254,7 @@ LabellerOptions LabellerOptions::paperExact() {
   o.vote = true;
   o.vote_within_ground_branch = false;
   o.segment_poi_region = false;
+  o.segmentation.implementation = SegmentationOptions::Implementation::kOpenCV;
   return o;
 }
 

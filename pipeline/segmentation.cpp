@@ -6,6 +6,7 @@
 #include <opencv2/ximgproc/segmentation.hpp>
 
 #include "pipeline/error.hpp"
+#include "pipeline/fh_segmentation.hpp"
 
 namespace semmap {
 
@@ -46,15 +47,19 @@ ImageSegmentation segmentImage(const cv::Mat& image_bgr, const SegmentationOptio
                         std::max(1, static_cast<int>(std::lround(full.rows * options.scale))));
     cv::resize(full, input, size, 0, 0, cv::INTER_AREA);
   }
-  auto fh = cv::ximgproc::segmentation::createGraphSegmentation(options.sigma, static_cast<float>(options.k),
-                                                                 options.min_size_px);
   ImageSegmentation out;
-  fh->processImage(input, out.labels);
+  if (options.implementation == SegmentationOptions::Implementation::kSemmap) {
+    out.labels = segmentFh(input, {options.sigma, options.k, options.min_size_px}, &out.num_segments);
+  } else {
+    auto fh = cv::ximgproc::segmentation::createGraphSegmentation(options.sigma, static_cast<float>(options.k),
+                                                                   options.min_size_px);
+    fh->processImage(input, out.labels);
+    double max_label = -1;
+    cv::minMaxLoc(out.labels, nullptr, &max_label);
+    out.num_segments = static_cast<int>(max_label) + 1;
+  }
   out.scale = static_cast<double>(input.cols) / full.cols;
   out.origin_px = region.tl();
-  double max_label = -1;
-  cv::minMaxLoc(out.labels, nullptr, &max_label);
-  out.num_segments = static_cast<int>(max_label) + 1;
   return out;
 }
 

@@ -1,7 +1,8 @@
 #pragma once
 // Image segmentation for the voted classification of Sec. 6.4: regions of contiguous
 // appearance form the neighbourhoods whose points vote. Felzenszwalb & Huttenlocher's graph
-// segmentation (the paper's [14]) via OpenCV ximgproc, optionally on a downscaled image.
+// segmentation (the paper's [14]), semmap's implementation (pipeline/fh_segmentation.hpp) or
+// OpenCV ximgproc's, optionally on a downscaled image.
 #include <Eigen/Core>
 #include <cstdint>
 #include <opencv2/core.hpp>
@@ -19,6 +20,10 @@ struct SegmentationOptions {
   /// Image scale at which segmentation runs (0 < scale ≤ 1). 0.5 quarters the cost; segment
   /// boundaries move by at most a pixel of the full image (see docs/pipeline.md).
   double scale = 0.5;
+  /// kSemmap: segmentFh (same algorithm and labels as OpenCV's on every real image tested,
+  /// ~7× faster: its edges are radix-sorted). kOpenCV: ximgproc's GraphSegmentation, the
+  /// reference (LabellerOptions::paperExact uses it).
+  enum class Implementation { kSemmap, kOpenCV } implementation = Implementation::kSemmap;
 
   bool isValid(std::string* why = nullptr) const;
 };

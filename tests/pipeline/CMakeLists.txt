@@ -11,11 +11,14 @@ target_sources(semmap_pipeline_tests PRIVATE
   appearance_test.cpp
   features_test.cpp
   segmentation_test.cpp
+  fh_segmentation_test.cpp
   vote_test.cpp
   labeller_test.cpp
 )
 # The real-frame labeller test reads KITTI through the production driver.
 target_link_libraries(semmap_pipeline_tests PRIVATE semmap::drivers)
+# fh_segmentation_test compares with OpenCV's implementation.
+target_link_libraries(semmap_pipeline_tests PRIVATE opencv_ximgproc opencv_imgcodecs)
 
 # learning: ground split, svm, platt, model, metrics
 target_sources(semmap_pipeline_tests PRIVATE
