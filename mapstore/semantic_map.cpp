@@ -566,7 +566,7 @@ std::vector<VoxelHit> SemanticMapImpl::nearest(const NearestQuery& q) const {
     const auto side = static_cast<float>(snap->blockSide_m());
     const auto& refs = snap->blockRefs();
     const float slack = 1e-3f + 1e-6f * local.norm();  // float rounding of far query points
-    const float limit = static_cast<float>(bound()) + slack;
+    const float block_limit = static_cast<float>(bound()) + slack;
     for (std::size_t i = 0; i < refs.size(); ++i) {
       if (!(refs[i].leaf_mask & leaf_bits)) continue;
       float d2 = 0;
@@ -575,23 +575,53 @@ std::vector<VoxelHit> SemanticMapImpl::nearest(const NearestQuery& q) const {
         const float e = v < lo ? lo - v : (v > lo + side ? v - lo - side : 0.0f);
         d2 += e * e;
       }
-      if (d2 <= limit * limit) blocks.emplace_back(double(std::sqrt(d2) - slack), snap->blocks()[i].get());
+      if (d2 <= block_limit * block_limit) blocks.emplace_back(double(std::sqrt(d2) - slack), snap->blocks()[i].get());
     }
-    std::sort(blocks.begin(), blocks.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
-    for (const auto& [block_distance, b] : blocks) {
-      if (block_distance > bound()) break;
-      for (const SnapshotVoxel& sv : b->voxels) {
-        if (!(leaf_bits & (1u << sv.best))) continue;
-        const VoxelIndex g = snap->globalIndex(sv);
-        const double d = (grid_.centre(g) - q.at_enu).norm();
-        if (d > bound()) continue;
-        if (q.min_confidence > 0 && confidenceOf(sv.belief, mask, num_classes_) < q.min_confidence) continue;
-        const Candidate c{d, g, &sv};
-        auto at = std::upper_bound(best.begin(), best.end(), c, [](const Candidate& a, const Candidate& b) {
-          return a.d < b.d || (a.d == b.d && VoxelGrid::pack(a.index) < VoxelGrid::pack(b.index));
-        });
-        best.insert(at, c);
-        if (best.size() > k) best.pop_back();
+    // Nearest blocks first, popped from a heap: most queries end after a block or two.
+    const auto farther = [](const auto& a, const auto& b) { return a.first > b.first; };
+    std::make_heap(blocks.begin(), blocks.end(), farther);
+    // Voxel centres in tile-local float metres: a cheap squared-distance filter (with the same
+    // slack) so that only voxels that may enter the k best pay for the exact distance.
+    const auto res = static_cast<float>(grid_.resolution_m());
+    float limit = static_cast<float>(bound()) + slack, limit2 = limit * limit;
+    const auto consider = [&](const SnapshotVoxel& sv, float dx) {
+      if (!(leaf_bits & (1u << sv.best))) return;
+      const float dy = (static_cast<float>(sv.y) + 0.5f) * res - local.y();
+      const float dz = (static_cast<float>(sv.z) + 0.5f) * res - local.z();
+      if (dx * dx + dy * dy + dz * dz > limit2) return;
+      const VoxelIndex g = snap->globalIndex(sv);
+      const double d = (grid_.centre(g) - q.at_enu).norm();
+      if (d > bound()) return;
+      if (q.min_confidence > 0 && confidenceOf(sv.belief, mask, num_classes_) < q.min_confidence) return;
+      const Candidate c{d, g, &sv};
+      auto at = std::upper_bound(best.begin(), best.end(), c, [](const Candidate& a, const Candidate& b) {
+        return a.d < b.d || (a.d == b.d && VoxelGrid::pack(a.index) < VoxelGrid::pack(b.index));
+      });
+      best.insert(at, c);
+      if (best.size() > k) best.pop_back();
+      limit = static_cast<float>(bound()) + slack;
+      limit2 = limit * limit;
+    };
+    for (auto end = blocks.end(); end != blocks.begin(); --end) {
+      std::pop_heap(blocks.begin(), end, farther);
+      if ((end - 1)->first > bound()) break;
+      // A block's voxels are sorted by x first: sweep outwards from the query's x, each side
+      // ending where the x gap alone exceeds the bound.
+      const std::vector<SnapshotVoxel>& vs = (end - 1)->second->voxels;
+      const float x_query = local.x() / res - 0.5f;  // x index whose centre is the query's x
+      const int x_split = static_cast<int>(std::clamp(std::ceil(x_query), 0.0f, 65535.0f));
+      const auto split = std::lower_bound(vs.begin(), vs.end(), x_split,
+                                          [](const SnapshotVoxel& v, int x) { return int(v.x) < x; });
+      for (auto it = split; it != vs.end(); ++it) {
+        const float dx = (static_cast<float>(it->x) + 0.5f) * res - local.x();
+        if (dx > limit) break;
+        consider(*it, dx);
+      }
+      for (auto it = split; it != vs.begin();) {
+        --it;
+        const float dx = (static_cast<float>(it->x) + 0.5f) * res - local.x();
+        if (-dx > limit) break;
+        consider(*it, dx);
       }
     }
     held.push_back(std::move(snap));
