@@ -20,5 +20,6 @@ target_sources(semmap_api PRIVATE
   metrics.cpp
   query.cpp
   request_head.cpp
+  request_pacer.cpp
   server.cpp
 )

@@ -5,11 +5,13 @@
 #include <netinet/in.h>
 #include <netinet/tcp.h>
 #include <poll.h>
+#include <pthread.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <chrono>
 #include <condition_variable>
 #include <cstring>
@@ -278,7 +280,10 @@ class Connection final : public httplib::Stream {
 class SheddingPool final : public httplib::TaskQueue {
  public:
   SheddingPool(std::size_t threads, std::size_t max_waiting) : max_waiting_(max_waiting) {
-    for (std::size_t i = 0; i < threads; ++i) workers_.emplace_back([this] { work(); });
+    for (std::size_t i = 0; i < threads; ++i) workers_.emplace_back([this] {
+      pthread_setname_np(pthread_self(), "semmap-http");  // top -H, perf, gdb tell threads apart
+      work();
+    });
   }
   ~SheddingPool() override { shutdown(); }
 
@@ -345,6 +350,9 @@ bool ConnectionOptions::isValid(std::string* why) const {
   if (threads == 0 || threads > 4096) return fail("threads must be 1..4096");
   if (listen_backlog <= 0) return fail("listen_backlog must be positive");
   if (max_active_requests > 4096) return fail("max_active_requests must be 0..4096");
+  if (!(std::isfinite(max_requests_per_s) && max_requests_per_s >= 0 && max_requests_per_s <= 1e7))
+    return fail("max_requests_per_s must be 0..1e7");
+  if (request_burst == 0 || request_burst > 1'000'000) return fail("request_burst must be 1..1000000");
   return true;
 }
 
@@ -357,6 +365,8 @@ GuardedServer::GuardedServer(ConnectionOptions options, RejectionObserver on_rej
   new_task_queue = [this] { return new SheddingPool(options_.threads, options_.max_waiting_connections); };
   if (options_.max_active_requests > 0)
     admission_ = std::make_unique<std::counting_semaphore<>>(static_cast<std::ptrdiff_t>(options_.max_active_requests));
+  if (options_.max_requests_per_s > 0)
+    pacer_ = std::make_unique<RequestPacer>(options_.max_requests_per_s, options_.request_burst);
   set_socket_options([](socket_t sock) {
     int yes = 1;
     ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
@@ -437,6 +447,7 @@ void GuardedServer::serveConnection(socket_t sock) {
     const auto head = conn.readHead(served == 0 ? options_.head_timeout_ms : options_.keep_alive_timeout_ms);
     if (head.state == Connection::HeadState::kRejected) return refuse(sock, head.rejection);
     if (head.state != Connection::HeadState::kHead) break;
+    if (pacer_) pacer_->wait();  // the rate cap: sleep until this request's slot
     // Admission: at most max_active_requests requests are processed at once; the others wait
     // here with their head read (the slot is released before the next head is awaited).
     struct Slot {

@@ -31,6 +31,7 @@
 
 #include "api/http_options.hpp"
 #include "api/request_head.hpp"
+#include "api/request_pacer.hpp"
 
 namespace semmap::api {
 
@@ -64,6 +65,8 @@ class GuardedServer : public httplib::Server {
   std::atomic<std::size_t> active_{0};
   /// Admission of requests to processing (ConnectionOptions::max_active_requests; null: none).
   std::unique_ptr<std::counting_semaphore<>> admission_;
+  /// The request-rate cap (ConnectionOptions::max_requests_per_s; null: none).
+  std::unique_ptr<RequestPacer> pacer_;
   int stop_pipe_[2] = {-1, -1};  // written once on shutdown: wakes every idle connection
 };
 

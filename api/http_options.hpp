@@ -26,6 +26,13 @@ struct ConnectionOptions {
   /// maps (semmapd with a live source), cores − 1 keeps a core for the pipeline however many
   /// queries arrive, instead of letting a query flood starve ingest.
   std::size_t max_active_requests = 0;
+  /// Requests started per second across all connections (RequestPacer); the others wait for
+  /// their slot with their head read. 0 = no cap. Unlike max_active_requests this leaves the
+  /// machine's CPU idle rather than busy with queries beyond the cap, so the pipeline gets it
+  /// at normal priority, and requests within the cap keep their latency (README "Measured").
+  double max_requests_per_s = 0;
+  /// Requests allowed back to back before the cap spaces them (≥ 1).
+  std::size_t request_burst = 32;
   int listen_backlog = 1024;
   bool tcp_nodelay = true;
 

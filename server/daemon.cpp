@@ -39,6 +39,9 @@ using nlohmann::json;
 
 double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
+/// Names the calling thread (≤ 15 characters) for top -H, perf and gdb.
+void nameThisThread(const char* name) { pthread_setname_np(pthread_self(), name); }
+
 // ---------------------------------------------------------------------------------------------
 // Configuration file
 
@@ -138,7 +141,7 @@ void readIngest(Section s, IngestConfig& c) {
   s.readNumber("queue_capacity", c.queue_capacity, 1, 10000);
   s.readNumber("workers", c.workers, 1, 64);
   s.readNumber("labeller_threads", c.labeller_threads, 1, 2);
-  s.readNumber("worker_nice", c.worker_nice, 0, 19);
+  s.readNumber("worker_nice", c.worker_nice, -20, 19);
   s.readString("worker_policy", c.worker_policy);
   if (c.worker_policy != "nice" && c.worker_policy != "fifo")
     badConfig(s.path("worker_policy"), "must be \"nice\" or \"fifo\"");
@@ -165,6 +168,8 @@ void readHttp(Section s, api::ApiOptions& h) {
   s.readNumber("threads", c.threads, 1, 4096);
   s.readNumber("max_waiting_connections", c.max_waiting_connections, 0, 1'000'000);
   s.readNumber("max_active_requests", c.max_active_requests, 0, 4096);
+  s.readNumber("max_requests_per_s", c.max_requests_per_s, 0, 1e7);
+  s.readNumber("request_burst", c.request_burst, 1, 1e6);
   s.readNumber("listen_backlog", c.listen_backlog, 1, 65535);
   s.readNumber("keep_alive_max_requests", c.max_requests_per_connection, 1, 1e12);
   s.readSecondsAsMs("keep_alive_timeout_s", c.keep_alive_timeout_ms, 0.001, 3600);
@@ -373,8 +378,14 @@ class Ingest final : public api::FrameSink {
   ~Ingest() override { stopAndDrain(); }
 
   void start() {
-    for (int i = 0; i < config_.workers; ++i) workers_.emplace_back([this] { labelLoop(); });
-    writer_ = std::thread([this] { writeLoop(); });
+    for (int i = 0; i < config_.workers; ++i) workers_.emplace_back([this] {
+      nameThisThread("semmap-label");
+      labelLoop();
+    });
+    writer_ = std::thread([this] {
+      nameThisThread("semmap-write");
+      writeLoop();
+    });
   }
 
   api::SubmitResult submit(Frame frame, const std::string& origin) override {
@@ -496,7 +507,7 @@ class Ingest final : public api::FrameSink {
            std::to_string(config_.worker_nice));
     }
     // Linux nice values are per thread.
-    if (config_.worker_nice > 0 && setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), config_.worker_nice) != 0)
+    if (config_.worker_nice != 0 && setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), config_.worker_nice) != 0)
       log_("cannot lower the labelling thread's priority; continuing at normal priority");
   }
 
@@ -799,9 +810,15 @@ struct Daemon::Impl {
     log("listening on http://" + config.http.host + ":" + std::to_string(port) + " (" +
         (ingest ? "ingest enabled" : "read-only: no model") + ")");
     if (ingest) ingest->start();
-    std::thread http_thread([this] { api->run(); });
+    std::thread http_thread([this] {
+      nameThisThread("semmap-accept");
+      api->run();
+    });
     std::thread feeder;
-    if (source && ingest) feeder = std::thread([this] { feedSource(); });
+    if (source && ingest) feeder = std::thread([this] {
+      nameThisThread("semmap-feed");
+      feedSource();
+    });
 
     {
       std::unique_lock lock(stop_mutex);

@@ -38,7 +38,7 @@ struct IngestConfig {
   std::size_t queue_capacity = 8;
   int workers = 1;                  // labelling threads (each labels one frame at a time)
   int labeller_threads = 2;         // threads inside one Labeller::label call
-  /// Nice value of the labelling threads (0..19). Labelling is the bulk of the CPU; running it
+  /// Nice value of the labelling threads (−20..19; below 0 needs CAP_SYS_NICE). Labelling is the bulk of the CPU; running it
   /// niced lets HTTP threads preempt it, so queries keep their latency while the pipeline
   /// takes the cycles that are left. The writer thread is not niced: fusing is a small share
   /// of the CPU, and a frame is visible to queries only once the writer has published it.

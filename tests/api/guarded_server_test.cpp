@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <cmath>
 #include <functional>
 #include <thread>
 
@@ -316,6 +317,32 @@ TEST(GuardedServer, AdmitsAtMostMaxActiveRequestsAtOnce) {
   ConnectionOptions bad = fastOptions();
   bad.max_active_requests = 5000;
   EXPECT_FALSE(bad.isValid());
+}
+
+TEST(GuardedServer, CapsTheRequestRate) {
+  // 60 requests over 3 clients at 200/s with a burst of 5: at least 55 intervals (275 ms).
+  ConnectionOptions capped = fastOptions();
+  capped.max_requests_per_s = 200;
+  capped.request_burst = 5;
+  Running s(capped);
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<std::thread> clients;
+  std::atomic<int> ok{0};
+  for (int c = 0; c < 3; ++c)
+    clients.emplace_back([&] {
+      for (int i = 0; i < 20; ++i) ok += simpleGet(s.port(), "/ok") == 200 ? 1 : 0;
+    });
+  for (auto& t : clients) t.join();
+  EXPECT_EQ(ok.load(), 60);
+  EXPECT_GE(std::chrono::steady_clock::now() - start, 275ms);
+  for (const double bad_rate : {-1.0, std::nan(""), 2e7}) {
+    ConnectionOptions bad = fastOptions();
+    bad.max_requests_per_s = bad_rate;
+    EXPECT_FALSE(bad.isValid()) << bad_rate;
+  }
+  ConnectionOptions no_burst = fastOptions();
+  no_burst.request_burst = 0;
+  EXPECT_FALSE(no_burst.isValid());
 }
 
 }  // namespace

@@ -1,0 +1,35 @@
+#include "api/request_pacer.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <thread>
+
+namespace semmap::api {
+
+RequestPacer::RequestPacer(double rate_per_s, std::size_t burst)
+    : interval_ns_(std::max<std::int64_t>(1, std::llround(1e9 / rate_per_s))),
+      tolerance_ns_(static_cast<std::int64_t>(std::max<std::size_t>(burst, 1) - 1) * interval_ns_),
+      tat_ns_(std::numeric_limits<std::int64_t>::min() / 2) {}
+
+RequestPacer::Clock::time_point RequestPacer::reserve(Clock::time_point now) {
+  const std::int64_t t = std::chrono::duration_cast<std::chrono::nanoseconds>(now.time_since_epoch()).count();
+  std::int64_t tat = tat_ns_.load(std::memory_order_relaxed);
+  std::int64_t start = 0;
+  do {
+    // Conforming (t ≥ TAT − τ): start now, TAT' = max(TAT, t) + T. Otherwise start at TAT − τ
+    // and TAT' = TAT + T. Both: start = max(t, TAT − τ), TAT' = max(TAT, start) + T.
+    start = std::max(t, tat - tolerance_ns_);
+  } while (!tat_ns_.compare_exchange_weak(tat, std::max(tat, start) + interval_ns_, std::memory_order_relaxed));
+  return Clock::time_point(std::chrono::duration_cast<Clock::duration>(std::chrono::nanoseconds(start)));
+}
+
+RequestPacer::Clock::duration RequestPacer::wait() {
+  const auto now = Clock::now();
+  const auto slot = reserve(now);
+  if (slot <= now) return Clock::duration::zero();
+  std::this_thread::sleep_until(slot);
+  return slot - now;
+}
+
+}  // namespace semmap::api

@@ -1,0 +1,38 @@
+#pragma once
+// Query-rate cap of the HTTP server (ConnectionOptions::max_requests_per_s): a small robot
+// computer that also maps must keep cores for its pipeline however hard planners and UIs ask.
+// Requests beyond the rate are not refused: each waits for its slot (a few milliseconds at
+// most while fewer requests than connection threads are in flight), so a client sees a steady
+// rate instead of errors, and the waiting threads sleep rather than take CPU.
+#include <atomic>
+#include <chrono>
+#include <cstddef>
+#include <cstdint>
+
+namespace semmap::api {
+
+/// The generic cell rate algorithm in its virtual-scheduling form (ITU-T I.371), queueing
+/// instead of dropping: at most `burst` requests back to back, then one per 1/rate seconds.
+/// Thread-safe and lock-free.
+class RequestPacer {
+ public:
+  using Clock = std::chrono::steady_clock;
+
+  /// Preconditions: rate_per_s > 0 and finite; burst ≥ 1.
+  RequestPacer(double rate_per_s, std::size_t burst);
+
+  /// Reserves the next slot for a request arriving at `now` and returns when it may start
+  /// (`now` itself while the rate and burst allow it). Does not sleep.
+  Clock::time_point reserve(Clock::time_point now);
+
+  /// reserve(Clock::now()), then sleeps until that slot. Returns the time waited.
+  Clock::duration wait();
+
+ private:
+  std::int64_t interval_ns_;   // T = 1 / rate
+  std::int64_t tolerance_ns_;  // τ = (burst − 1) · T
+  /// Theoretical arrival time of the next request [ns since the clock's epoch].
+  std::atomic<std::int64_t> tat_ns_;
+};
+
+}  // namespace semmap::api

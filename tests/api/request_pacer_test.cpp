@@ -1,0 +1,54 @@
+#include "api/request_pacer.hpp"
+
+#include <gtest/gtest.h>
+
+#include <thread>
+#include <vector>
+
+namespace semmap::api {
+namespace {
+
+using namespace std::chrono_literals;
+using Clock = RequestPacer::Clock;
+
+TEST(RequestPacer, LetsABurstThroughThenSpacesRequestsByTheInterval) {
+  RequestPacer pacer(1000.0, 3);  // 1 ms apart after three back to back
+  const Clock::time_point t0 = Clock::now();
+  EXPECT_EQ(pacer.reserve(t0), t0);
+  EXPECT_EQ(pacer.reserve(t0), t0);
+  EXPECT_EQ(pacer.reserve(t0), t0);
+  EXPECT_EQ(pacer.reserve(t0), t0 + 1ms);
+  EXPECT_EQ(pacer.reserve(t0), t0 + 2ms);
+  // Arriving later than its slot: starts at once, and the schedule moves on from there.
+  EXPECT_EQ(pacer.reserve(t0 + 10ms), t0 + 10ms);
+  // After a long idle spell the full burst is available again.
+  const Clock::time_point t1 = t0 + 1s;
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(pacer.reserve(t1), t1);
+  EXPECT_EQ(pacer.reserve(t1), t1 + 1ms);
+}
+
+TEST(RequestPacer, RequestsAtTheRateNeverWait) {
+  RequestPacer pacer(100.0, 1);
+  const Clock::time_point t0 = Clock::now();
+  for (int i = 0; i < 50; ++i) {
+    const Clock::time_point at = t0 + i * 10ms;
+    EXPECT_EQ(pacer.reserve(at), at) << i;
+  }
+}
+
+TEST(RequestPacer, ThreadsTogetherKeepToTheRate) {
+  // 4 threads × 40 requests at 2000/s with no burst: the last starts ≥ 159 intervals after
+  // the first, whatever the interleaving (sleeping can only make it later).
+  RequestPacer pacer(2000.0, 1);
+  const auto start = Clock::now();
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t)
+    threads.emplace_back([&] {
+      for (int i = 0; i < 40; ++i) pacer.wait();
+    });
+  for (auto& t : threads) t.join();
+  EXPECT_GE(Clock::now() - start, 159 * 500us);
+}
+
+}  // namespace
+}  // namespace semmap::api
