@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "pipeline/error.hpp"
+#include "pipeline/radix_sort.hpp"
 
 namespace semmap {
 namespace {
@@ -60,22 +61,6 @@ void collectEdges(const cv::Mat& f, std::vector<std::uint64_t>& out) {
   }
 }
 
-/// Stable LSD radix sort on the upper 32 bits (the weight), 3 passes of 11 bits.
-void radixSortByWeight(std::vector<std::uint64_t>& v) {
-  constexpr int kBits = 11;
-  constexpr std::size_t kBuckets = std::size_t{1} << kBits;
-  std::vector<std::uint64_t> tmp(v.size());
-  for (int shift = 32; shift < 64; shift += kBits) {
-    std::array<std::size_t, kBuckets> count{};
-    for (const std::uint64_t e : v) ++count[(e >> shift) & (kBuckets - 1)];
-    if (count[(v.empty() ? 0 : (v[0] >> shift)) & (kBuckets - 1)] == v.size()) continue;  // one digit
-    std::size_t sum = 0;
-    for (std::size_t& c : count) sum += std::exchange(c, sum);
-    for (const std::uint64_t e : v) tmp[count[(e >> shift) & (kBuckets - 1)]++] = e;
-    v.swap(tmp);
-  }
-}
-
 /// Union–find over pixels with sizes; the larger set's root survives (as OpenCV's PointSet).
 class Forest {
  public:
@@ -121,7 +106,7 @@ cv::Mat segmentFh(const cv::Mat& image, const FhParams& params, int* num_segment
     collectEdges<3>(f, edges.sorted);
   else
     collectEdges<1>(f, edges.sorted);
-  radixSortByWeight(edges.sorted);
+  radixSort(edges.sorted, [](std::uint64_t e) { return e >> 32; }, 32);  // by weight, ties in id order
 
   // FH's merge predicate: join when the edge is no heavier than either component's internal
   // difference plus k/|C| (τ starts at k: a single pixel's internal difference is 0).

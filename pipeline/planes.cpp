@@ -9,6 +9,8 @@
 #include <numeric>
 #include <random>
 
+#include "pipeline/radix_sort.hpp"
+
 namespace semmap {
 namespace {
 
@@ -184,7 +186,8 @@ class CellGrid {
       if (cellCoord(pointAt(points, static_cast<std::uint32_t>(i)), cell_size_m, &c))
         keyed.emplace_back(cellKey(c), static_cast<std::uint32_t>(i));
     }
-    std::sort(keyed.begin(), keyed.end());
+    // By cell key; ties keep their (ascending) point order, as std::sort of the pairs did.
+    radixSort(keyed, [](const auto& e) { return e.first; }, 3 * kKeyBits);
     for (std::size_t k = 0; k < keyed.size(); ++k) {
       if (cells_.empty() || cells_.back().key != keyed[k].first) {
         cells_.emplace_back();
@@ -316,7 +319,7 @@ std::vector<PlanePatch> mergeCells(const PointMatrix& points, const CellGrid& gr
   for (std::size_t m = 0; m < members.size(); ++m) {
     auto& rows = members[m];
     if (static_cast<int>(rows.size()) <= o.min_patch_points) continue;
-    std::sort(rows.begin(), rows.end());
+    radixSortValues(rows);
     const Pca pca = pcaOf(momentsOf(points, rows));
     kept_of_member[m] = static_cast<std::int32_t>(patches.size());
     patches.push_back(patchFromPca(pca, std::move(rows)));
@@ -382,7 +385,7 @@ GroundPlane fitGround(const PointMatrix& points, const std::vector<PlanePatch>& 
   // A stride subsample bounds the cost; the patches are spread over the scene, so is the sample.
   constexpr std::size_t kMaxGroundPoints = 4000;
   if (candidates.size() > kMaxGroundPoints) {
-    std::sort(candidates.begin(), candidates.end());
+    radixSortValues(candidates);
     const std::size_t stride = (candidates.size() + kMaxGroundPoints - 1) / kMaxGroundPoints;
     std::vector<std::uint32_t> sub;
     for (std::size_t k = 0; k < candidates.size(); k += stride) sub.push_back(candidates[k]);

@@ -12,6 +12,7 @@ target_sources(semmap_pipeline_tests PRIVATE
   features_test.cpp
   segmentation_test.cpp
   fh_segmentation_test.cpp
+  radix_sort_test.cpp
   vote_test.cpp
   labeller_test.cpp
 )
