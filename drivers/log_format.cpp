@@ -19,7 +19,11 @@ static_assert(std::endian::native == std::endian::little, "the semmap log codec 
 namespace {
 
 constexpr std::array<char, 8> kMagic = {'S', 'E', 'M', 'M', 'A', 'P', 'L', 'G'};
-constexpr std::uint32_t kVersion = 1;
+// Version 1: PNG images. Version 2: header flag kRawImages may be set (images and pixel
+// labels stored as raw pixels); a PNG log is still written as version 1, which older builds read.
+constexpr std::uint32_t kVersionPng = 1;
+constexpr std::uint32_t kVersionFlags = 2;
+constexpr std::uint32_t kRawImages = 1u;
 constexpr std::uint32_t kFileHeaderSize = 24;    // magic, version, header size, flags, reserved
 constexpr std::uint32_t kRecordHeaderSize = 16;  // tag, u64 size, u32 crc
 constexpr char kInfoTag[4] = {'I', 'N', 'F', 'O'};
@@ -145,6 +149,31 @@ std::vector<std::uint8_t> encodePng(const cv::Mat& image) {
   return png;
 }
 
+/// Raw pixels: u32 rows, u32 cols, rows × cols × channels bytes (row-major, no padding).
+std::vector<std::uint8_t> encodeRaw(const cv::Mat& image) {
+  const cv::Mat m = image.isContinuous() ? image : image.clone();
+  std::vector<std::uint8_t> out(8 + m.total() * m.elemSize());
+  const auto rows = static_cast<std::uint32_t>(m.rows), cols = static_cast<std::uint32_t>(m.cols);
+  std::memcpy(out.data(), &rows, 4);
+  std::memcpy(out.data() + 4, &cols, 4);
+  std::memcpy(out.data() + 8, m.data, m.total() * m.elemSize());
+  return out;
+}
+
+cv::Mat decodeRaw(std::span<const std::uint8_t> blob, int expected_type, Decoder& d, const char* field) {
+  if (blob.size() < 8) d.fail(field, "raw image shorter than its size header");
+  std::uint32_t rows = 0, cols = 0;
+  std::memcpy(&rows, blob.data(), 4);
+  std::memcpy(&cols, blob.data() + 4, 4);
+  const std::size_t channels = static_cast<std::size_t>(CV_MAT_CN(expected_type));
+  if (rows == 0 || cols == 0 || rows > 65535 || cols > 65535 || blob.size() - 8 != std::size_t{rows} * cols * channels)
+    d.fail(field, "raw image of " + std::to_string(rows) + " x " + std::to_string(cols) + " does not match its " +
+                      std::to_string(blob.size() - 8) + " bytes");
+  cv::Mat image(static_cast<int>(rows), static_cast<int>(cols), expected_type);
+  std::memcpy(image.data, blob.data() + 8, blob.size() - 8);
+  return image;
+}
+
 cv::Mat decodePng(std::span<const std::uint8_t> png, int expected_type, Decoder& d, const char* field) {
   cv::Mat image;
   try {
@@ -190,7 +219,8 @@ SourceInfo decodeInfo(Decoder& d) {
   return info;
 }
 
-void encodeFrame(Encoder& e, const Frame& f) {
+void encodeFrame(Encoder& e, const Frame& f, LogImageCodec codec) {
+  const auto encode = [codec](const cv::Mat& m) { return codec == LogImageCodec::kRaw ? encodeRaw(m) : encodePng(m); };
   e.put<std::int64_t>(f.stamp_ns);
   e.putString(f.id);
   e.putMatrix(f.camera.K);
@@ -205,12 +235,12 @@ void encodeFrame(Encoder& e, const Frame& f) {
     e.putString(f.pose->source);
     e.putGeo(f.pose->enu_origin);
   }
-  e.putBlob(f.hasImage() ? encodePng(f.image_bgr) : std::vector<std::uint8_t>{});
+  e.putBlob(f.hasImage() ? encode(f.image_bgr) : std::vector<std::uint8_t>{});
   e.put<std::uint64_t>(static_cast<std::uint64_t>(f.points_lidar.rows()));
   e.putBytes(f.points_lidar.data(), static_cast<std::size_t>(f.points_lidar.size()) * sizeof(float));
   e.put<std::uint64_t>(f.point_labels.size());
   for (const ClassId c : f.point_labels) e.put<std::uint8_t>(c.value);
-  e.putBlob(f.pixel_labels.empty() ? std::vector<std::uint8_t>{} : encodePng(f.pixel_labels));
+  e.putBlob(f.pixel_labels.empty() ? std::vector<std::uint8_t>{} : encode(f.pixel_labels));
 }
 
 /// The fields before the bulk data (so that pose() need not decode images).
@@ -233,10 +263,13 @@ void decodeFrameHead(Decoder& d, Frame& f) {
   }
 }
 
-Frame decodeFrame(Decoder& d) {
+Frame decodeFrame(Decoder& d, bool raw_images) {
+  const auto decode = [&](std::span<const std::uint8_t> blob, int type, const char* field) {
+    return raw_images ? decodeRaw(blob, type, d, field) : decodePng(blob, type, d, field);
+  };
   Frame f;
   decodeFrameHead(d, f);
-  if (const auto png = d.getBlob("image"); !png.empty()) f.image_bgr = decodePng(png, CV_8UC3, d, "image");
+  if (const auto png = d.getBlob("image"); !png.empty()) f.image_bgr = decode(png, CV_8UC3, "image");
   const auto n = d.get<std::uint64_t>("points.count");
   if (n > d.remaining() / (4 * sizeof(float))) d.fail("points", "count " + std::to_string(n) + " runs past the record");
   const auto points = d.getSpan(static_cast<std::size_t>(n) * 4 * sizeof(float), "points");
@@ -249,7 +282,7 @@ Frame decodeFrame(Decoder& d) {
   f.point_labels.reserve(label_bytes.size());
   for (const std::uint8_t v : label_bytes) f.point_labels.emplace_back(v);
   if (const auto png = d.getBlob("pixel_labels"); !png.empty()) {
-    f.pixel_labels = decodePng(png, CV_8UC1, d, "pixel_labels");
+    f.pixel_labels = decode(png, CV_8UC1, "pixel_labels");
     if (f.hasImage() && f.pixel_labels.size() != f.image_bgr.size()) d.fail("pixel_labels", "size differs from the image");
   }
   if (d.remaining() != 0) d.fail("frame", std::to_string(d.remaining()) + " unexpected bytes after the last field");
@@ -330,24 +363,24 @@ class LogFile {
   std::uint64_t size_ = 0;
 };
 
-Frame readFrameRecord(LogFile& file, const RecordHeader& header, std::size_t index) {
+Frame readFrameRecord(LogFile& file, const RecordHeader& header, std::size_t index, bool raw_images) {
   const std::vector<std::uint8_t> payload = file.readPayload(header);
   Decoder d(payload, file.path().string() + " frame record " + std::to_string(index));
-  return decodeFrame(d);
+  return decodeFrame(d, raw_images);
 }
 
 bool tagIs(const RecordHeader& h, const char tag[4]) { return std::memcmp(h.tag, tag, 4) == 0; }
 
 class SemmapLogSource final : public FrameSource {
  public:
-  SemmapLogSource(fs::path path, SourceInfo info, std::vector<RecordHeader> frames)
-      : path_(std::move(path)), info_(std::move(info)), frames_(std::move(frames)) {}
+  SemmapLogSource(fs::path path, SourceInfo info, std::vector<RecordHeader> frames, bool raw_images)
+      : path_(std::move(path)), info_(std::move(info)), frames_(std::move(frames)), raw_images_(raw_images) {}
   const SourceInfo& info() const override { return info_; }
 
   Frame frame(std::size_t i) const override {
     requireFrameIndex(i, frames_.size(), path_.string());
     LogFile file(path_);  // one stream per call: frame() may run on several threads at once
-    return readFrameRecord(file, frames_[i], i);
+    return readFrameRecord(file, frames_[i], i, raw_images_);
   }
 
   std::optional<Pose> pose(std::size_t i) const override {
@@ -364,6 +397,7 @@ class SemmapLogSource final : public FrameSource {
   fs::path path_;
   SourceInfo info_;
   std::vector<RecordHeader> frames_;
+  bool raw_images_ = false;
 };
 
 }  // namespace
@@ -374,15 +408,16 @@ bool isSemmapLog(const fs::path& path) {
   return in.read(magic.data(), magic.size()) && magic == kMagic;
 }
 
-LogWriter::LogWriter(const fs::path& path, const SourceInfo& recorded)
-    : path_(path), partial_(fs::path(path.string() + ".partial")) {
+LogWriter::LogWriter(const fs::path& path, const SourceInfo& recorded, LogImageCodec codec)
+    : path_(path), partial_(fs::path(path.string() + ".partial")), codec_(codec) {
   out_.open(partial_, std::ios::binary | std::ios::trunc);
   if (!out_) throw Error(ErrorKind::kIo, partial_.string(), "cannot create log file");
   Encoder header;
   header.putBytes(kMagic.data(), kMagic.size());
-  header.put<std::uint32_t>(kVersion);
+  const bool raw = codec == LogImageCodec::kRaw;
+  header.put<std::uint32_t>(raw ? kVersionFlags : kVersionPng);
   header.put<std::uint32_t>(kFileHeaderSize);
-  header.put<std::uint32_t>(0);  // flags
+  header.put<std::uint32_t>(raw ? kRawImages : 0u);  // flags
   header.put<std::uint32_t>(0);  // reserved
   out_.write(reinterpret_cast<const char*>(header.bytes().data()), static_cast<std::streamsize>(header.bytes().size()));
   Encoder info;
@@ -411,7 +446,7 @@ void LogWriter::append(const Frame& frame) {
   if (closed_) throw Error(ErrorKind::kConflict, path_.string(), "log already closed");
   validateForLog(frame);
   Encoder e;
-  encodeFrame(e, frame);
+  encodeFrame(e, frame, codec_);
   writeRecord(kFrameTag, e.bytes());
   ++frames_;
 }
@@ -439,12 +474,17 @@ std::unique_ptr<FrameSource> openSemmapLog(const fs::path& path) {
   file.readExact(0, header, sizeof header, "file header");
   if (std::memcmp(header, kMagic.data(), kMagic.size()) != 0)
     throw Error(ErrorKind::kCorrupt, path.string(), "not a semmap log (bad magic)");
-  std::uint32_t version = 0, header_size = 0;
+  std::uint32_t version = 0, header_size = 0, flags = 0;
   std::memcpy(&version, header + 8, 4);
   std::memcpy(&header_size, header + 12, 4);
-  if (version != kVersion)
+  std::memcpy(&flags, header + 16, 4);
+  if (version != kVersionPng && version != kVersionFlags)
     throw Error(ErrorKind::kUnsupported, path.string(),
-                "log version " + std::to_string(version) + " (this build reads version " + std::to_string(kVersion) + ")");
+                "log version " + std::to_string(version) + " (this build reads versions 1 and 2)");
+  if ((version == kVersionPng && flags != 0) || (flags & ~kRawImages) != 0)
+    throw Error(ErrorKind::kUnsupported, path.string(),
+                "log version " + std::to_string(version) + " with unknown header flags " + std::to_string(flags));
+  const bool raw_images = (flags & kRawImages) != 0;
   if (header_size < kFileHeaderSize || header_size > file.size())
     throw Error(ErrorKind::kCorrupt, path.string(), "bad header size " + std::to_string(header_size));
 
@@ -483,12 +523,12 @@ std::unique_ptr<FrameSource> openSemmapLog(const fs::path& path) {
   info.frames = frames.size();
   if (!frames.empty()) {
     // Sizes of the first frame, as every source reports them (this also checks its CRC early).
-    const Frame first = readFrameRecord(file, frames.front(), 0);
+    const Frame first = readFrameRecord(file, frames.front(), 0, raw_images);
     info.image_width = first.image_bgr.cols;
     info.image_height = first.image_bgr.rows;
     info.points_per_scan = static_cast<std::size_t>(first.points_lidar.rows());
   }
-  return std::make_unique<SemmapLogSource>(path, std::move(info), std::move(frames));
+  return std::make_unique<SemmapLogSource>(path, std::move(info), std::move(frames), raw_images);
 }
 
 }  // namespace semmap

@@ -18,6 +18,12 @@ namespace semmap {
 /// True when the file at `path` starts with the semmap log magic.
 bool isSemmapLog(const std::filesystem::path& path);
 
+/// How a log stores images and pixel labels. kPng: lossless PNG (level 1), about half the
+/// size of a camera image; kRaw: the pixels as they are (version 2 logs), twice the size but
+/// nothing to decode on replay — a live sensor's frames arrive decoded, and PNG decoding was
+/// the feeder's whole cost when semmapd replays a log at 10 Hz (docs/log-format.md).
+enum class LogImageCodec { kPng, kRaw };
+
 /// Writes a log. The file appears under `path` only when close() succeeds (it is written to
 /// `path.partial` and renamed), so a crash or an exception never leaves a half-written log that
 /// looks complete. Not thread-safe (one writer).
@@ -25,7 +31,7 @@ class LogWriter {
  public:
   /// Starts a log describing `recorded` (its SourceInfo, kept in the log's INFO record).
   /// Throws kIo when the file cannot be created.
-  LogWriter(const std::filesystem::path& path, const SourceInfo& recorded);
+  LogWriter(const std::filesystem::path& path, const SourceInfo& recorded, LogImageCodec codec = LogImageCodec::kPng);
   ~LogWriter();  // removes the partial file unless close() succeeded
   LogWriter(const LogWriter&) = delete;
   LogWriter& operator=(const LogWriter&) = delete;
@@ -43,6 +49,7 @@ class LogWriter {
   std::ofstream out_;
   std::size_t frames_ = 0;
   bool closed_ = false;
+  LogImageCodec codec_ = LogImageCodec::kPng;
   void writeRecord(const char tag[4], const std::vector<std::uint8_t>& payload);
 };
 

@@ -49,7 +49,10 @@ int runRecord(const std::vector<std::string>& args) {
                         "(docs/log-format.md) that replays bit for bit.");
   parser.positional("PATH", "dataset folder, file, semmap log or sim: URI")
       .option("--out", "LOG", "log file to write (appears only when the recording completes)")
-      .option("--frames", "A:B", "0-based half-open range of frames, e.g. 0:100, 5:, :10, or one frame N");
+      .option("--frames", "A:B", "0-based half-open range of frames, e.g. 0:100, 5:, :10, or one frame N")
+      .option("--image-codec", "png|raw",
+              "how images are stored: png (default; lossless, ~half the size) or raw (version 2 log, "
+              "nothing to decode on replay: for feeding semmapd at sensor rate)");
   addSourceFlags(parser);
   parser.epilog("example:\n  semmap record ../shared/data/kitti-raw/2011_09_26/2011_09_26_drive_0052_sync --out drive52.semlog");
   if (!parser.parse(args)) return 0;
@@ -59,7 +62,15 @@ int runRecord(const std::vector<std::string>& args) {
                                                     : FrameRange{0, source->size()};
   if (range.begin >= range.end) throw Error(ErrorKind::kInvalidArgument, parser.get("PATH"), "source has no frames");
 
-  LogWriter writer(out_path, source->info());
+  LogImageCodec codec = LogImageCodec::kPng;
+  if (parser.maybe("--image-codec")) {
+    const std::string c = parser.get("--image-codec");
+    if (c == "raw")
+      codec = LogImageCodec::kRaw;
+    else if (c != "png")
+      throw cli::UsageError("--image-codec: '" + c + "' is not png or raw");
+  }
+  LogWriter writer(out_path, source->info(), codec);
   cli::Progress progress("record", range.end - range.begin);
   for (std::size_t i = range.begin; i < range.end; ++i) {
     writer.append(source->frame(i));

@@ -59,9 +59,11 @@ if [ ! -f "$OUT/1km.db" ]; then
 fi
 
 # 3. The live stream: the same street driven again, recorded so that it replays at 10 Hz.
-if [ ! -f "$OUT/live.semlog" ]; then
+# Raw images: a camera delivers decoded frames, so the replay should not pay for PNG decoding
+# (with PNG the feeder alone took ~17 ms of CPU a frame).
+if [ ! -f "$OUT/live-raw.semlog" ]; then
   echo "== recording the live stream (frames $LIVE_FRAMES of the drive)"
-  "$SEMMAP" record "$DRIVE" --frames "$LIVE_FRAMES" --out "$OUT/live.semlog" > "$OUT/record.log" 2>&1
+  "$SEMMAP" record "$DRIVE" --frames "$LIVE_FRAMES" --image-codec raw --out "$OUT/live-raw.semlog" > "$OUT/record.log" 2>&1
 fi
 
 PID=""
@@ -86,7 +88,7 @@ start_daemon() {  # $1 = profile, $2 = "live" or "read-only"
 JSON
   # (map_options stay at the daemon's defaults: the numbers are what a user gets.)
   local args=(--map "$OUT/run.db" --config "$OUT/$profile.json" --listen 127.0.0.1:0)
-  [ "$mode" = live ] && args+=(--model "$MODEL" --source "$OUT/live.semlog")
+  [ "$mode" = live ] && args+=(--model "$MODEL" --source "$OUT/live-raw.semlog")
   "$SEMMAPD" "${args[@]}" 2> "$OUT/semmapd-$profile.log" &
   PID=$!
   PORT=""

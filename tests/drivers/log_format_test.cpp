@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <array>
+#include <fstream>
 #include <thread>
 
 #include "tests/common/test_data.hpp"
@@ -13,17 +15,18 @@ namespace {
 namespace fs = std::filesystem;
 using test::expectError;
 
-fs::path record(const FrameSource& source, const std::string& tag) {
+fs::path record(const FrameSource& source, const std::string& tag, LogImageCodec codec = LogImageCodec::kPng) {
   const fs::path log = fs::path(test::tempDir(tag)) / "rec.semlog";
-  LogWriter writer(log, source.info());
+  LogWriter writer(log, source.info(), codec);
   for (std::size_t i = 0; i < source.size(); ++i) writer.append(source.frame(i));
   writer.close();
   return log;
 }
 
-void expectReplayIdentical(const std::string& fixture_path, const std::string& tag) {
+void expectReplayIdentical(const std::string& fixture_path, const std::string& tag,
+                           LogImageCodec codec = LogImageCodec::kPng) {
   const auto source = openSource(test::fixture(fixture_path));
-  const fs::path log = record(*source, tag);
+  const fs::path log = record(*source, tag, codec);
   const auto replay = openSemmapLog(log);
   EXPECT_EQ(replay->info().format, "semmap-log");
   EXPECT_EQ(replay->info().recorded_format, source->info().format);
@@ -49,6 +52,40 @@ TEST(LogFormat, ReplayIsBitExactForEveryFormat) {
   expectReplayIdentical("kitti-object", "log-object");                                 // vehicle labels
   expectReplayIdentical("label-images", "log-labels");                                 // pixel labels
   expectReplayIdentical("pointcloud", "log-pointcloud");
+}
+
+TEST(LogFormat, RawImageLogsReplayBitExactAndSayWhatTheyAre) {
+  expectReplayIdentical("kitti-raw/2011_09_26/2011_09_26_drive_0052_sync", "log-raw-raw", LogImageCodec::kRaw);
+  expectReplayIdentical("label-images", "log-labels-raw", LogImageCodec::kRaw);  // CV_8UC1 pixel labels
+  const auto source = openSource(test::fixture("label-images"));
+  const fs::path png = record(*source, "log-codec-png"), raw = record(*source, "log-codec-raw", LogImageCodec::kRaw);
+  const auto header = [](const fs::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    std::array<std::uint32_t, 4> h{};
+    in.seekg(8);
+    in.read(reinterpret_cast<char*>(h.data()), sizeof h);
+    return h;  // version, header size, flags, reserved
+  };
+  EXPECT_EQ(header(png)[0], 1u);  // PNG logs stay version 1: older builds read them
+  EXPECT_EQ(header(png)[2], 0u);
+  EXPECT_EQ(header(raw)[0], 2u);
+  EXPECT_EQ(header(raw)[2], 1u);
+  // A raw log whose flag is cleared reads its images as PNG: a clear error, not garbage.
+  {
+    std::fstream f(raw, std::ios::binary | std::ios::in | std::ios::out);
+    const std::uint32_t zero = 0;
+    f.seekp(16);
+    f.write(reinterpret_cast<const char*>(&zero), 4);
+  }
+  expectError([&] { openSemmapLog(raw); }, ErrorKind::kCorrupt, "PNG");
+  // Unknown flags, or flags on a version 1 log, are refused.
+  {
+    std::fstream f(png, std::ios::binary | std::ios::in | std::ios::out);
+    const std::uint32_t one = 1;
+    f.seekp(16);
+    f.write(reinterpret_cast<const char*>(&one), 4);
+  }
+  expectError([&] { openSemmapLog(png); }, ErrorKind::kUnsupported, "flags");
 }
 
 TEST(LogFormat, SyntheticFrameWithEveryFieldSet) {
