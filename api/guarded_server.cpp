@@ -135,8 +135,11 @@ class Connection final : public httplib::Stream {
   };
 
   /// Waits up to `idle_ms` for a request to start, then up to head_timeout_ms for its head.
-  HeadResult readHead(int idle_ms) {
+  /// `try_first`: the request has probably arrived already (the caller slept for its rate
+  /// slot), so read before polling — one system call fewer when it has.
+  HeadResult readHead(int idle_ms, bool try_first = false) {
     dropLeadingEmptyLines();
+    if (pending() == 0 && try_first && receive() == Received::kClosed) return {HeadState::kClosed, 0, {}};
     if (pending() == 0) {
       const Wait w = waitFor(fd_, POLLIN, stop_fd_, Clock::now() + std::chrono::milliseconds(idle_ms));
       if (w == Wait::kStopped) return {HeadState::kStopped, 0, {}};
@@ -444,10 +447,16 @@ void GuardedServer::serveConnection(socket_t sock) {
   }
   Connection conn(sock, options_, stop_pipe_[0]);
   for (std::size_t served = 0; served < options_.max_requests_per_connection && !stopping_; ++served) {
-    const auto head = conn.readHead(served == 0 ? options_.head_timeout_ms : options_.keep_alive_timeout_ms);
+    // The rate cap: sleep until this connection's next slot *before* waiting for its request,
+    // which then is usually in already and is read without a poll: sleep + recv + send per
+    // request, as many system calls as without the cap (measured: 83 µs of server CPU a
+    // request at the cap, against 95 µs sleeping after the poll). An idle keep-alive client
+    // costs the others one slot per idle period.
+    const bool paced = pacer_ && pacer_->wait(&stopping_) > RequestPacer::Clock::duration::zero();
+    const auto head = conn.readHead(served == 0 ? options_.head_timeout_ms : options_.keep_alive_timeout_ms,
+                                    /*try_first=*/paced);
     if (head.state == Connection::HeadState::kRejected) return refuse(sock, head.rejection);
     if (head.state != Connection::HeadState::kHead) break;
-    if (pacer_) pacer_->wait();  // the rate cap: sleep until this request's slot
     // Admission: at most max_active_requests requests are processed at once; the others wait
     // here with their head read (the slot is released before the next head is awaited).
     struct Slot {

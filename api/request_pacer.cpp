@@ -24,11 +24,12 @@ RequestPacer::Clock::time_point RequestPacer::reserve(Clock::time_point now) {
   return Clock::time_point(std::chrono::duration_cast<Clock::duration>(std::chrono::nanoseconds(start)));
 }
 
-RequestPacer::Clock::duration RequestPacer::wait() {
+RequestPacer::Clock::duration RequestPacer::wait(const std::atomic<bool>* stop) {
   const auto now = Clock::now();
   const auto slot = reserve(now);
   if (slot <= now) return Clock::duration::zero();
-  std::this_thread::sleep_until(slot);
+  constexpr auto kStopCheck = std::chrono::milliseconds(20);
+  for (auto t = now; t < slot && !(stop && stop->load()); t = Clock::now()) std::this_thread::sleep_until(std::min(slot, t + kStopCheck));
   return slot - now;
 }
 

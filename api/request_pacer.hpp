@@ -25,8 +25,9 @@ class RequestPacer {
   /// (`now` itself while the rate and burst allow it). Does not sleep.
   Clock::time_point reserve(Clock::time_point now);
 
-  /// reserve(Clock::now()), then sleeps until that slot. Returns the time waited.
-  Clock::duration wait();
+  /// reserve(Clock::now()), then sleeps until that slot, or until `*stop` turns true (checked
+  /// every 20 ms: a low cap with many clients may mean long waits). Returns the time waited.
+  Clock::duration wait(const std::atomic<bool>* stop = nullptr);
 
  private:
   std::int64_t interval_ns_;   // T = 1 / rate

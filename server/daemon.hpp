@@ -38,11 +38,12 @@ struct IngestConfig {
   std::size_t queue_capacity = 8;
   int workers = 1;                  // labelling threads (each labels one frame at a time)
   int labeller_threads = 2;         // threads inside one Labeller::label call
-  /// Nice value of the labelling threads (−20..19; below 0 needs CAP_SYS_NICE). Labelling is the bulk of the CPU; running it
-  /// niced lets HTTP threads preempt it, so queries keep their latency while the pipeline
-  /// takes the cycles that are left. The writer thread is not niced: fusing is a small share
-  /// of the CPU, and a frame is visible to queries only once the writer has published it.
-  int worker_nice = 10;
+  /// Nice value of the labelling threads (−20..19; below 0 needs CAP_SYS_NICE). 0, the
+  /// default, shares the CPU fairly with the HTTP threads: a mapping server's first job is to
+  /// keep up with its sensor (under a 16-connection query flood on 2 cores it labels ~80 % of
+  /// frames, p99 ~7 ms; nice 10 labels ~25 %, p99 ~6 ms — README "Measured"). To serve a
+  /// fixed query rate *and* every frame, cap the rate (http.max_requests_per_s) instead.
+  int worker_nice = 0;
   /// "nice": the labelling threads run under the normal scheduler at worker_nice. "fifo": they
   /// run SCHED_FIFO (priority 1, needs CAP_SYS_NICE or RLIMIT_RTPRIO; falls back to "nice"
   /// with a log line): labelling then owns the core it runs on and can no longer be starved by

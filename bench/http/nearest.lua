@@ -31,9 +31,18 @@ function init(args)
   end
 end
 
+-- Whole requests are formatted once: wrk runs on the same two cores as the server, and
+-- formatting each request in Lua cost it ~20 % of its CPU.
+local requests = {}
+
 function request()
   next_index = next_index % #paths + 1
-  return wrk.format("GET", paths[next_index])
+  local r = requests[next_index]
+  if not r then
+    r = wrk.format("GET", paths[next_index])
+    requests[next_index] = r
+  end
+  return r
 end
 
 function done(summary, latency, requests)

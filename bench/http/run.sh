@@ -82,6 +82,7 @@ start_daemon() {  # $1 = profile, $2 = "live" or "read-only"
   local profile=$1 mode=$2
   rm -f "$OUT"/run.db*
   for f in "$OUT"/1km.db*; do cp "$f" "${f/1km.db/run.db}"; done
+  sync  # the copy's write-back must not land in the measurement
   cat > "$OUT/$profile.json" <<JSON
 {"http": {"profile": "$profile"${HTTP_EXTRA:+, $HTTP_EXTRA}},
  "ingest": {"replay_speed": 1, "loop_source": true, "queue_capacity": 8, "workers": 1${INGEST_EXTRA:+, $INGEST_EXTRA}}}

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <thread>
 #include <vector>
 
@@ -48,6 +49,20 @@ TEST(RequestPacer, ThreadsTogetherKeepToTheRate) {
     });
   for (auto& t : threads) t.join();
   EXPECT_GE(Clock::now() - start, 159 * 500us);
+}
+
+TEST(RequestPacer, AWaitEndsWhenStopTurnsTrue) {
+  RequestPacer pacer(1.0, 1);  // one a second
+  EXPECT_EQ(pacer.wait(), Clock::duration::zero());
+  std::atomic<bool> stop{false};
+  std::thread stopper([&] {
+    std::this_thread::sleep_for(50ms);
+    stop = true;
+  });
+  const auto start = Clock::now();
+  pacer.wait(&stop);  // its slot is a second away
+  EXPECT_LT(Clock::now() - start, 700ms);
+  stopper.join();
 }
 
 }  // namespace
