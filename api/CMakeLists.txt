@@ -17,6 +17,7 @@ target_sources(semmap_api PRIVATE
   frame_codec.cpp
   guarded_server.cpp
   json_codec.cpp
+  json_writer.cpp
   metrics.cpp
   query.cpp
   request_head.cpp

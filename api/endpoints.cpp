@@ -98,11 +98,18 @@ Reply Endpoints::nearest(const Params& params) const {
   q.rejectUnread();
 
   const auto hits = fromStore([&] { return map_.nearest(nq); });
-  nlohmann::json results = nlohmann::json::array();
-  for (const VoxelHit& h : hits) results.push_back(hitJson(h, map_.classes()));
-  return json({{"query", {{"class", className(map_.classes(), nq.cls)}, {"enu", enuJson(nq.at_enu)}, {"k", nq.k},
-                          {"max_distance_m", nq.max_distance_m}, {"min_confidence", nq.min_confidence}}},
-               {"results", results}});
+  // Written directly (JsonWriter), not through nlohmann: this is the most frequent request.
+  JsonWriter w;
+  w.beginObject().key("query").beginObject();
+  w.key("class").value(className(map_.classes(), nq.cls));
+  w.key("enu").beginArray().value(nq.at_enu.x()).value(nq.at_enu.y()).value(nq.at_enu.z()).endArray();
+  w.key("k").value(nq.k).key("max_distance_m").value(nq.max_distance_m).key("min_confidence").value(nq.min_confidence);
+  w.endObject().key("results").beginArray();
+  for (const VoxelHit& h : hits) writeHit(w, h, map_.classes());
+  w.endArray().endObject();
+  Reply r;
+  r.body = w.take();
+  return r;
 }
 
 Reply Endpoints::voxels(const Params& params) const {

@@ -50,6 +50,19 @@ nlohmann::json hitJson(const VoxelHit& hit, const ClassSet& classes) {
           {"observations", hit.observations}};
 }
 
+void writeHit(JsonWriter& w, const VoxelHit& hit, const ClassSet& classes) {
+  const auto triple = [&](double a, double b, double c) { w.beginArray().value(a).value(b).value(c).endArray(); };
+  w.beginObject().key("class").value(className(classes, hit.cls));
+  w.key("enu");
+  triple(hit.enu.x(), hit.enu.y(), hit.enu.z());
+  w.key("wgs84");
+  triple(hit.wgs84.lat_deg, hit.wgs84.lon_deg, hit.wgs84.alt_m);
+  w.key("distance_m").value(hit.distance_m);
+  w.key("confidence").value(static_cast<double>(hit.confidence));
+  w.key("observations").value(hit.observations);
+  w.endObject();
+}
+
 nlohmann::json mapInfoJson(const MapInfo& info, const ClassSet& classes) {
   nlohmann::json bounds;  // null for an empty map
   if (!info.bounds_enu.isEmpty())

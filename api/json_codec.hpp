@@ -4,6 +4,7 @@
 #include <nlohmann/json.hpp>
 
 #include "api/frame_sink.hpp"
+#include "api/json_writer.hpp"
 #include "mapstore/semantic_map.hpp"
 #include "pipeline/class_set.hpp"
 
@@ -21,6 +22,8 @@ std::string className(const ClassSet& classes, ClassId id);
 
 /// {"class","enu":[x,y,z],"wgs84":[lat,lon,alt],"distance_m","confidence","observations"}
 nlohmann::json hitJson(const VoxelHit& hit, const ClassSet& classes);
+/// The same object written straight into `w` (GET /v1/nearest's hot path).
+void writeHit(JsonWriter& w, const VoxelHit& hit, const ClassSet& classes);
 
 /// GET /v1/map: origin, resolution, bounds, classes, counts, runs.
 nlohmann::json mapInfoJson(const MapInfo& info, const ClassSet& classes);

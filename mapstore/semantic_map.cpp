@@ -607,11 +607,13 @@ std::vector<VoxelHit> SemanticMapImpl::nearest(const NearestQuery& q) const {
       if ((end - 1)->first > bound()) break;
       // A block's voxels are sorted by x first: sweep outwards from the query's x, each side
       // ending where the x gap alone exceeds the bound.
-      const std::vector<SnapshotVoxel>& vs = (end - 1)->second->voxels;
+      const SnapshotBlock& block = *(end - 1)->second;
+      const std::vector<SnapshotVoxel>& vs = block.voxels;
       const float x_query = local.x() / res - 0.5f;  // x index whose centre is the query's x
-      const int x_split = static_cast<int>(std::clamp(std::ceil(x_query), 0.0f, 65535.0f));
-      const auto split = std::lower_bound(vs.begin(), vs.end(), x_split,
-                                          [](const SnapshotVoxel& v, int x) { return int(v.x) < x; });
+      const int block_x0 = vs.front().x & ~(kBlockVoxels - 1);
+      const int x_split =
+          std::clamp(static_cast<int>(std::clamp(std::ceil(x_query), -1e6f, 1e6f)) - block_x0, 0, kBlockVoxels);
+      const auto split = vs.begin() + block.x_begin[static_cast<std::size_t>(x_split)];
       for (auto it = split; it != vs.end(); ++it) {
         const float dx = (static_cast<float>(it->x) + 0.5f) * res - local.x();
         if (dx > limit) break;

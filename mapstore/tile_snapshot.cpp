@@ -34,6 +34,12 @@ std::shared_ptr<const SnapshotBlock> makeBlock(std::uint64_t code, std::vector<S
   for (const auto& v : voxels) b->leaf_mask = static_cast<std::uint16_t>(b->leaf_mask | (1u << v.best));
   voxels.shrink_to_fit();
   b->voxels = std::move(voxels);
+  // At most 32³ = 32768 voxels a block: every offset fits in 16 bits.
+  std::size_t k = 0;
+  for (int x = 0; x <= kBlockVoxels; ++x) {
+    while (k < b->voxels.size() && (b->voxels[k].x & (kBlockVoxels - 1)) < x) ++k;
+    b->x_begin[static_cast<std::size_t>(x)] = static_cast<std::uint16_t>(k);
+  }
   return b;
 }
 

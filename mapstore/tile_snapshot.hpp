@@ -15,6 +15,7 @@
 // tree costs about twice the memory of these records, and a tile's per-class KD-tree would
 // have to be rebuilt from scratch after every frame (measured: tens of ms for a busy tile).
 #include <Eigen/Geometry>
+#include <array>
 #include <atomic>
 #include <cstdint>
 #include <memory>
@@ -58,6 +59,10 @@ struct SnapshotBlock {
   std::uint64_t code = 0;           // (bx, by, bz) of the block in the tile, see blockCode()
   std::uint16_t leaf_mask = 0;      // bit c set: some voxel's best leaf is c
   std::vector<SnapshotVoxel> voxels;  // sorted by code(), never empty
+  /// x_begin[i]: the first voxel whose x within the block (x mod 32) is ≥ i, so voxels of one
+  /// x slice are [x_begin[i], x_begin[i + 1]) — a nearest query starts its sweep there without
+  /// a binary search (whose probes are cache misses in a cold block).
+  std::array<std::uint16_t, kBlockVoxels + 1> x_begin{};
 
   std::size_t memoryBytes() const { return sizeof(SnapshotBlock) + voxels.capacity() * sizeof(SnapshotVoxel); }
 };

@@ -10,6 +10,7 @@ target_sources(semmap_api_tests PRIVATE
   frame_codec_test.cpp
   guarded_server_test.cpp
   request_pacer_test.cpp
+  json_writer_test.cpp
   json_codec_test.cpp
   metrics_test.cpp
   query_test.cpp

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 
 #include "api/base64.hpp"
+#include "api/json_codec.hpp"
 #include "pipeline/error.hpp"
 #include "tests/api/map_fixture.hpp"
 
@@ -99,6 +100,21 @@ TEST_F(EndpointsTest, NearestHonoursKDistanceInnerNodesAndWgs84) {
                                             {"lon", std::to_string(at.lon_deg)},
                                             {"alt", std::to_string(at.alt_m)}}));
   EXPECT_LT(geo["results"][0]["distance_m"].get<double>(), 0.2);
+}
+
+TEST_F(EndpointsTest, NearestSpellsEachHitAsHitJsonDoes) {
+  // The reply is written without nlohmann (JsonWriter); its hits must read back exactly as the
+  // shared nlohmann form (used by /v1/voxels) of the same hits.
+  const json k3 = body(endpoints_.nearest({{"class", "wall"}, {"x", "0.3"}, {"y", "-0.7"}, {"k", "3"}}));
+  NearestQuery q;
+  q.cls = *map().classes().find("wall");
+  q.at_enu = Eigen::Vector3d(0.3, -0.7, 0.0);
+  q.k = 3;
+  const auto hits = map().nearest(q);
+  ASSERT_EQ(k3["results"].size(), hits.size());
+  for (std::size_t i = 0; i < hits.size(); ++i) EXPECT_EQ(k3["results"][i], hitJson(hits[i], map().classes())) << i;
+  EXPECT_EQ(k3["query"], (json{{"class", "wall"}, {"enu", {0.3, -0.7, 0.0}}, {"k", 3}, {"max_distance_m", 50.0},
+                               {"min_confidence", 0.0}}));
 }
 
 TEST_F(EndpointsTest, NearestRefusesBadParameters) {

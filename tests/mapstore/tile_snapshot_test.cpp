@@ -31,6 +31,11 @@ std::map<std::uint64_t, std::pair<int, int>> contents(const TileSnapshot& s) {
       EXPECT_TRUE(b->leaf_mask & (1u << v.best));
       out[VoxelGrid::pack(s.globalIndex(v))] = {v.best, v.belief.observations};
     }
+    // The x slices index: slice i is [x_begin[i], x_begin[i + 1]).
+    EXPECT_EQ(b->x_begin.front(), 0u);
+    EXPECT_EQ(b->x_begin.back(), b->voxels.size());
+    for (int x = 0; x < kBlockVoxels; ++x)
+      for (std::size_t i = b->x_begin[x]; i < b->x_begin[x + 1]; ++i) EXPECT_EQ(b->voxels[i].x % kBlockVoxels, x);
   }
   return out;
 }
