@@ -12,10 +12,10 @@ namespace semmap::api {
 
 class JsonWriter {
  public:
-  JsonWriter& beginObject();
-  JsonWriter& endObject();
-  JsonWriter& beginArray();
-  JsonWriter& endArray();
+  JsonWriter& beginObject() { return open('{'); }
+  JsonWriter& endObject() { return close('}'); }
+  JsonWriter& beginArray() { return open('['); }
+  JsonWriter& endArray() { return close(']'); }
   /// The next member's name (inside an object; the value call follows).
   JsonWriter& key(std::string_view name);
   /// Shortest text that reads back as the same double; NaN and ±inf are written as null (as
@@ -37,6 +37,8 @@ class JsonWriter {
 
  private:
   void separate();  // a comma before every element or member but the first
+  JsonWriter& open(char bracket);
+  JsonWriter& close(char bracket);
   std::string out_;
   std::vector<bool> has_items_;  // per open container: an item was written
   bool after_key_ = false;

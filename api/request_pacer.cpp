@@ -29,7 +29,8 @@ RequestPacer::Clock::duration RequestPacer::wait(const std::atomic<bool>* stop) 
   const auto slot = reserve(now);
   if (slot <= now) return Clock::duration::zero();
   constexpr auto kStopCheck = std::chrono::milliseconds(20);
-  for (auto t = now; t < slot && !(stop && stop->load()); t = Clock::now()) std::this_thread::sleep_until(std::min(slot, t + kStopCheck));
+  for (auto t = now; t < slot && !(stop && stop->load()); t = Clock::now())
+    std::this_thread::sleep_until(std::min(slot, t + kStopCheck));
   return slot - now;
 }
 

@@ -508,7 +508,8 @@ class Ingest final : public api::FrameSink {
     }
     // Linux nice values are per thread.
     if (config_.worker_nice != 0 && setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), config_.worker_nice) != 0)
-      log_("cannot set the labelling thread's nice value to " + std::to_string(config_.worker_nice) + " (a negative one needs CAP_SYS_NICE); continuing at normal priority");
+      log_("cannot set the labelling thread's nice value to " + std::to_string(config_.worker_nice) +
+           " (a negative one needs CAP_SYS_NICE); continuing at normal priority");
   }
 
   void labelLoop() {
