@@ -3,9 +3,15 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <unistd.h>
+
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <limits>
 #include <memory>
+#include <optional>
+#include <sstream>
 
 namespace semmap::api {
 namespace {
@@ -22,6 +28,31 @@ std::string number(double v) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.9g", v);
   return buf;
+}
+
+/// utime + stime [s] from a /proc/.../stat line. The command name (field 2) is in parentheses
+/// and may hold spaces or ')': the fields counted from the last ')' are unambiguous.
+std::optional<double> cpuSecondsOfStat(const std::string& line) {
+  const auto close = line.rfind(')');
+  if (close == std::string::npos) return std::nullopt;
+  std::istringstream rest(line.substr(close + 1));
+  std::string field;
+  double utime = 0, stime = 0;
+  // After ')': state (field 3) ... utime is field 14, stime 15.
+  for (int i = 3; i <= 15 && rest >> field; ++i) {
+    if (i == 14) utime = std::strtod(field.c_str(), nullptr);
+    if (i == 15) stime = std::strtod(field.c_str(), nullptr);
+  }
+  if (!rest) return std::nullopt;
+  const long ticks = ::sysconf(_SC_CLK_TCK);
+  return (utime + stime) / static_cast<double>(ticks > 0 ? ticks : 100);
+}
+
+std::string firstLine(const std::filesystem::path& p) {
+  std::ifstream in(p);
+  std::string line;
+  std::getline(in, line);
+  return line;
 }
 
 /// Label values come from our own code (route patterns, stage names), but escape anyway.
@@ -142,6 +173,21 @@ void Metrics::setDriftScore(double score) { drift_bits_.store(std::bit_cast<std:
 
 double Metrics::driftScore() const { return std::bit_cast<double>(drift_bits_.load()); }
 
+std::map<std::string, double> threadCpuSecondsByName() {
+  std::map<std::string, double> by_name;
+  std::error_code ec;
+  for (const auto& task : std::filesystem::directory_iterator("/proc/self/task", ec)) {
+    const std::string name = firstLine(task.path() / "comm");
+    const auto seconds = cpuSecondsOfStat(firstLine(task.path() / "stat"));
+    if (!name.empty() && seconds) by_name[name] += *seconds;  // a thread may exit meanwhile
+  }
+  return by_name;
+}
+
+double processCpuSeconds() {
+  return cpuSecondsOfStat(firstLine("/proc/self/stat")).value_or(std::numeric_limits<double>::quiet_NaN());
+}
+
 std::string Metrics::renderPrometheus() const {
   std::string out;
   out.reserve(8192);
@@ -160,6 +206,13 @@ std::string Metrics::renderPrometheus() const {
   header(out, "semmap_calibration_drift_score", "gauge",
          "Camera-lidar calibration drift score from the drift check (NaN until measured).");
   sample(out, "semmap_calibration_drift_score", "", driftScore());
+  header(out, "process_cpu_seconds_total", "counter", "User and system CPU time of the process.");
+  sample(out, "process_cpu_seconds_total", "", processCpuSeconds());
+  header(out, "semmap_thread_cpu_seconds", "gauge",
+         "User and system CPU time of the live threads, by thread name (semmap-http, semmap-label, "
+         "semmap-write, semmap-feed, ...).");
+  for (const auto& [name, seconds] : threadCpuSecondsByName())
+    sample(out, "semmap_thread_cpu_seconds", "thread=\"" + escapeLabel(name) + "\"", seconds);
 
   std::lock_guard lock(mutex_);
   header(out, "semmap_frames_dropped_total", "counter", "Frames refused or discarded, by reason.");

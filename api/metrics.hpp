@@ -47,6 +47,12 @@ class RouteMetrics {
   std::array<Histogram, 3> latency_;
 };
 
+/// CPU time [s] of this process's live threads, summed by thread name (Linux /proc; empty
+/// where it cannot be read).
+std::map<std::string, double> threadCpuSecondsByName();
+/// CPU time [s] of the whole process, exited threads included; NaN where it cannot be read.
+double processCpuSeconds();
+
 class Metrics {
  public:
   Metrics();
@@ -85,7 +91,10 @@ class Metrics {
   std::uint64_t framesFused() const { return frames_fused_.load(); }
   std::uint64_t framesDropped() const;
 
-  /// The whole registry in Prometheus text format.
+  /// The whole registry in Prometheus text format, with the process's CPU time
+  /// (`process_cpu_seconds_total`) and that of its live threads by name
+  /// (`semmap_thread_cpu_seconds{thread="semmap-label"}`, a gauge: a thread that exits takes
+  /// its time with it) — what an operator sizing `http.max_requests_per_s` needs to see.
   std::string renderPrometheus() const;
 
  private:

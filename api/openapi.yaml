@@ -418,7 +418,8 @@ paths:
         (histogram per pipeline stage, plus `label` and `fuse`),
         `semmap_http_requests_total{route,status}`, `semmap_http_request_duration_seconds{route,status}` (status class 2xx/4xx/5xx)
         (histogram), `semmap_http_rejected_total{reason}` (refused before routing),
-        `semmap_calibration_drift_score`.
+        `semmap_calibration_drift_score`, `process_cpu_seconds_total`,
+        `semmap_thread_cpu_seconds{thread}` (CPU time of the live threads by name).
       operationId: metrics
       responses:
         '200':

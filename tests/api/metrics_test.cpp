@@ -1,7 +1,11 @@
 #include "api/metrics.hpp"
 
 #include <gtest/gtest.h>
+#include <pthread.h>
+#include <time.h>
 
+#include <atomic>
+#include <chrono>
 #include <cmath>
 #include <thread>
 
@@ -80,6 +84,40 @@ TEST(Metrics, CountsEveryRequestUnderConcurrency) {
     });
   for (auto& t : threads) t.join();
   EXPECT_TRUE(has(m.renderPrometheus(), "semmap_http_requests_total{route=\"/v1/nearest\",status=\"200\"} 20000\n"));
+}
+
+}  // namespace
+}  // namespace semmap::api
+
+namespace semmap::api {
+namespace {
+
+TEST(Metrics, ReportsCpuTimeOfTheProcessAndOfNamedThreads) {
+  // A named thread that burns ~50 ms of CPU shows up under its name while it lives.
+  std::atomic<bool> done{false}, burnt{false};
+  std::thread worker([&] {
+    pthread_setname_np(pthread_self(), "semmap-testcpu");
+    // 50 ms of this thread's own CPU time, however busy the machine is.
+    const auto cpu_s = [] {
+      timespec t{};
+      clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+      return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+    };
+    volatile double x = 0;
+    for (const double start = cpu_s(); cpu_s() - start < 0.05;) x = x + 1.0;
+    burnt = true;
+    while (!done) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  });
+  while (!burnt) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  const auto by_name = threadCpuSecondsByName();
+  ASSERT_TRUE(by_name.count("semmap-testcpu"));
+  EXPECT_GE(by_name.at("semmap-testcpu"), 0.02);  // 50 ms spun, counted in clock ticks
+  EXPECT_GE(processCpuSeconds(), by_name.at("semmap-testcpu"));
+  const std::string text = Metrics().renderPrometheus();
+  EXPECT_NE(text.find("# TYPE process_cpu_seconds_total counter"), std::string::npos);
+  EXPECT_NE(text.find("semmap_thread_cpu_seconds{thread=\"semmap-testcpu\"}"), std::string::npos);
+  done = true;
+  worker.join();
 }
 
 }  // namespace
