@@ -1,10 +1,8 @@
 #include "pipeline/fh_segmentation.hpp"
 
-#include <array>
 #include <bit>
 #include <cmath>
 #include <cstdint>
-#include <limits>
 #include <opencv2/imgproc.hpp>
 #include <utility>
 #include <vector>
