@@ -12,7 +12,9 @@
 # run], SEMMAP_BENCH_CONNECTIONS, SEMMAP_BENCH_RUNS, SEMMAP_BENCH_DRIVE (sim: URI of the
 # 1 km drive), SEMMAP_BENCH_LIVE_FRAMES (frames of that drive replayed live, A:B),
 # SEMMAP_BENCH_INGEST (extra keys of the config's "ingest" section, e.g. '"worker_nice": 5'),
-# SEMMAP_BENCH_HTTP (extra keys of the "http" section, e.g. '"max_active_requests": 1').
+# SEMMAP_BENCH_HTTP (extra keys of the "http" section, e.g. '"max_active_requests": 1'),
+# SEMMAP_BENCH_REPEAT (runs of every configuration, default 1; with more, a summary gives the
+# median and range of req/s and p99: on a shared 2-core VM one run says little about p99).
 # Measure on a quiet machine (`uptime`): the script prints the load it started with.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -23,6 +25,7 @@ CONNECTIONS=${SEMMAP_BENCH_CONNECTIONS:-"16 64"}
 # profile:mode pairs; mode "live" replays the drive at 10 Hz, "read-only" serves the map alone
 # (to tell the HTTP layer's cost from the cost of fusing frames while serving).
 RUNS=${SEMMAP_BENCH_RUNS:-"httplib-defaults:live hardened:live hardened:read-only"}
+REPEAT=${SEMMAP_BENCH_REPEAT:-1}
 DRIVE=${SEMMAP_BENCH_DRIVE:-"sim:street?frames=250&length_m=1000&seed=7"}
 LIVE_FRAMES=${SEMMAP_BENCH_LIVE_FRAMES:-0:100}
 # Extra "ingest" keys of the daemon's config for every run, e.g. '"worker_nice": 5'.
@@ -135,7 +138,7 @@ RESULTS="$OUT/results.md"
   echo "| server | ingest | conns | req/s | p50 ms | p99 ms | max ms | errors | non-2xx | live frames in / labelled / fused / dropped |"
   echo "|---|---|---|---|---|---|---|---|---|---|"
 } > "$RESULTS"
-for run in $RUNS; do
+for run in $(for _ in $(seq 1 "$REPEAT"); do echo $RUNS; done); do
   profile=${run%%:*}
   mode=${run#*:}
   start_daemon "$profile" "$mode"
@@ -155,6 +158,22 @@ for run in $RUNS; do
   done
   stop_daemon
 done
+if [ "$REPEAT" -gt 1 ]; then
+  python3 - "$RESULTS" <<'PY' | tee -a "$RESULTS"
+import statistics, sys
+rows = {}
+for line in open(sys.argv[1]):
+    cells = [c.strip() for c in line.strip().strip("|").split("|")]
+    if len(cells) < 10 or not cells[3].replace(".", "").isdigit():
+        continue
+    rows.setdefault(tuple(cells[:3]), []).append((float(cells[3]), float(cells[5])))
+print("\n| server | ingest | conns | runs | req/s median (range) | p99 ms median (range) |\n|---|---|---|---|---|---|")
+for key, runs in rows.items():
+    rps, p99 = [r for r, _ in runs], [p for _, p in runs]
+    print(f"| {' | '.join(key)} | {len(runs)} | {statistics.median(rps):.0f} ({min(rps):.0f}–{max(rps):.0f}) | "
+          f"{statistics.median(p99):.2f} ({min(p99):.2f}–{max(p99):.2f}) |")
+PY
+fi
 echo
 echo "== results ($RESULTS)"
 cat "$RESULTS"
