@@ -583,6 +583,8 @@ std::vector<VoxelHit> SemanticMapImpl::nearest(const NearestQuery& q) const {
     // Voxel centres in tile-local float metres: a cheap squared-distance filter (with the same
     // slack) so that only voxels that may enter the k best pay for the exact distance.
     const auto res = static_cast<float>(grid_.resolution_m());
+    // Tile-local x index whose voxel centre is the query's x (clamped: far queries stay finite).
+    const int x_query = static_cast<int>(std::clamp(std::ceil(local.x() / res - 0.5f), -1e6f, 1e6f));
     float limit = static_cast<float>(bound()) + slack, limit2 = limit * limit;
     const auto consider = [&](const SnapshotVoxel& sv, float dx) {
       if (!(leaf_bits & (1u << sv.best))) return;
@@ -609,10 +611,8 @@ std::vector<VoxelHit> SemanticMapImpl::nearest(const NearestQuery& q) const {
       // ending where the x gap alone exceeds the bound.
       const SnapshotBlock& block = *(end - 1)->second;
       const std::vector<SnapshotVoxel>& vs = block.voxels;
-      const float x_query = local.x() / res - 0.5f;  // x index whose centre is the query's x
       const int block_x0 = vs.front().x & ~(kBlockVoxels - 1);
-      const int x_split =
-          std::clamp(static_cast<int>(std::clamp(std::ceil(x_query), -1e6f, 1e6f)) - block_x0, 0, kBlockVoxels);
+      const int x_split = std::clamp(x_query - block_x0, 0, kBlockVoxels);
       const auto split = vs.begin() + block.x_begin[static_cast<std::size_t>(x_split)];
       for (auto it = split; it != vs.end(); ++it) {
         const float dx = (static_cast<float>(it->x) + 0.5f) * res - local.x();
