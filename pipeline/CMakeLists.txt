@@ -50,4 +50,5 @@ target_sources(semmap_pipeline PRIVATE
   calib/extrinsic_error.cpp
   calib/edge_alignment.cpp
   calib/drift_refine.cpp
+  calib/sweep_motion.cpp
 )

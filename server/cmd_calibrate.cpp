@@ -215,8 +215,9 @@ std::vector<Eigen::Isometry3d> perturbAll(const std::vector<Eigen::Isometry3d>& 
 /// sign, of the size of the requested start perturbation (at least 0.5° / 5 cm).
 json scoreComparison(const std::vector<Frame>& frames, const std::vector<Eigen::Isometry3d>& official,
                      const Eigen::Vector3d& rpy_deg, const Eigen::Vector3d& xyz_m, const calib::DriftRefineOptions& o,
-                     bool* official_best, double* official_score) {
-  const calib::PreparedFrames prepared = calib::prepareEdgeFrames(frames, official, o.scoring);
+                     const std::vector<std::optional<calib::SweepMotion>>& motion, bool* official_best,
+                     double* official_score) {
+  const calib::PreparedFrames prepared = calib::prepareEdgeFrames(frames, official, o.scoring, motion);
   auto scoreOf = [&](const std::vector<Eigen::Isometry3d>& T) {
     // Score relative to the frames' own extrinsics: the correction is the same for all frames
     // only for lidar-side perturbations of equal rotations, so score each frame directly.
@@ -250,6 +251,52 @@ json scoreComparison(const std::vector<Frame>& frames, const std::vector<Eigen::
   return list;
 }
 
+calib::EdgeAlignmentOptions::Deskew deskewMode(const std::optional<std::string>& text) {
+  using Deskew = calib::EdgeAlignmentOptions::Deskew;
+  const std::string m = text.value_or("poses");
+  if (m == "poses") return Deskew::kPoses;
+  if (m == "scan") return Deskew::kScan;
+  if (m == "auto") return Deskew::kAuto;
+  if (m == "off") return Deskew::kOff;
+  throw cli::UsageError("--deskew: '" + m + "' is not one of poses, scan, auto, off");
+}
+
+json velocityJson(const std::optional<calib::SweepMotion>& m) {
+  if (!m) return nullptr;
+  const Eigen::Vector3d& v = m->velocity_lidar_mps;
+  return {v.x(), v.y(), v.z()};
+}
+
+/// Per frame: the lidar's velocity from the poses, the one its scan shows at its seam, and the
+/// one the scores used; plus whether the scans look motion-compensated already.
+json sweepJson(const std::vector<Frame>& frames, const calib::SweepPlan& plan, const std::string& mode) {
+  json list = json::array();
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    const auto& seam = plan.from_scan[i];
+    list.push_back({{"id", frames[i].id},
+                    {"pose_velocity_mps", velocityJson(plan.from_poses[i])},
+                    {"seam_velocity_mps", velocityJson(seam ? std::optional(seam->motion) : std::nullopt)},
+                    {"seam_forward_sigma_mps", seam ? json(seam->forward_sigma_mps) : json(nullptr)},
+                    {"used_velocity_mps", velocityJson(plan.used[i])}});
+  }
+  json j = {{"mode", mode}, {"frames", list}};
+  j["motion_compensated"] = plan.motion_compensated ? json(*plan.motion_compensated) : json(nullptr);
+  return j;
+}
+
+void printSweepSummary(const calib::SweepPlan& plan, const std::string& mode) {
+  std::size_t seams = 0, used = 0;
+  for (const auto& s : plan.from_scan) seams += s.has_value();
+  for (const auto& u : plan.used) used += u.has_value();
+  std::printf("de-skew (%s): %zu of %zu scans de-skewed; the sweep's speed seen at the seam of %zu", mode.c_str(), used,
+              plan.used.size(), seams);
+  if (plan.motion_compensated)
+    std::printf(" — the scans look %s%s",
+                *plan.motion_compensated ? "motion-compensated already" : "skewed by the vehicle's motion",
+                *plan.motion_compensated && mode == "poses" ? " (--deskew auto leaves them alone)" : "");
+  std::printf("\n");
+}
+
 int runDriftCheck(const cli::ArgParser& args) {
   const std::string path = args.get("PATH");
   const auto source = openSource(path, sourceOptionsFromFlags(args));
@@ -274,7 +321,9 @@ int runDriftCheck(const cli::ArgParser& args) {
   }
   if (frames.empty()) throw Error(ErrorKind::kUnsupported, path, "the drift check needs frames with both an image and a scan");
 
-  const calib::DriftRefineOptions options;
+  calib::DriftRefineOptions options;
+  options.scoring.deskew = deskewMode(args.maybe("--deskew"));
+  const calib::SweepPlan sweeps = calib::planDeskew(frames, options.scoring, /*examine_scans=*/true);
   const auto start = perturbAll(official, rpy, xyz);
   const auto t0 = std::chrono::steady_clock::now();
   const calib::DriftRefineResult refined = calib::refineExtrinsic(frames, start, options);
@@ -284,7 +333,8 @@ int runDriftCheck(const cli::ArgParser& args) {
   const ErrorStats start_err = errorsAgainst(start, official), final_err = errorsAgainst(final_T, official);
   bool official_best = false;
   double official_score = 0.0;
-  const json comparison = scoreComparison(frames, official, rpy, xyz, options, &official_best, &official_score);
+  const json comparison =
+      scoreComparison(frames, official, rpy, xyz, options, sweeps.used, &official_best, &official_score);
   if (args.has("--out")) writeExtrinsic(args.get("--out"), final_T.front());
   const auto& truth = source->info().true_T_camera_lidar;
 
@@ -302,6 +352,7 @@ int runDriftCheck(const cli::ArgParser& args) {
     j["official_score"] = official_score;
     j["perturbed_scores"] = comparison;
     j["official_is_best"] = official_best;
+    j["deskew"] = sweepJson(frames, sweeps, args.maybe("--deskew").value_or("poses"));
     j["evaluations"] = refined.evaluations;
     j["seconds"] = seconds;
     if (truth) {
@@ -315,6 +366,7 @@ int runDriftCheck(const cli::ArgParser& args) {
   std::printf("drift check on %zu frames of %s\n", frames.size(), path.c_str());
   std::printf("edge-alignment score of the frames' own extrinsic: %.5f (%s every perturbed one tried)\n", official_score,
               official_best ? "above" : "NOT above");
+  printSweepSummary(sweeps, args.maybe("--deskew").value_or("poses"));
   std::printf("start: %.3f deg, %.1f mm from it (score %.5f)\n", start_err.rotation_deg, 1e3 * start_err.translation_m,
               refined.initial_score);
   std::printf("refined: %.3f deg, %.1f mm from it (score %.5f), %d evaluations in %.1f s\n", final_err.rotation_deg,
@@ -335,6 +387,9 @@ int runCalibrate(const std::vector<std::string>& argv) {
       .option("--perturb", "R,P,Y,X,Y,Z", "with --check: start from the extrinsic perturbed by roll, pitch, yaw [deg] "
                                           "and x, y, z [m] about / along the lidar's axes")
       .option("--frames", "A:B", "0-based half-open range of frames to use (default: all)")
+      .option("--deskew", "MODE", "with --check: undo the sweep skew of moving scans with the poses' velocity "
+              "(poses, default), the velocity each scan shows at its seam (scan), poses unless the seams show the "
+              "scans are motion-compensated already (auto), or not at all (off)")
       .flag("--json", "print the result as JSON");
   addSourceFlags(args);
   args.epilog(
@@ -349,6 +404,7 @@ int runCalibrate(const std::vector<std::string>& argv) {
     return runDriftCheck(args);
   }
   if (args.has("--perturb")) throw cli::UsageError("--perturb needs --check");
+  if (args.has("--deskew")) throw cli::UsageError("--deskew needs --check");
   return runTargetCalibration(args);
 }
 

@@ -103,13 +103,47 @@ std::vector<std::optional<SweepMotion>> sweepMotions(const std::vector<Frame>& f
   return out;
 }
 
+SweepPlan planDeskew(const std::vector<Frame>& frames, const EdgeAlignmentOptions& scoring, bool examine_scans) {
+  using Deskew = EdgeAlignmentOptions::Deskew;
+  SweepPlan plan;
+  const std::size_t n = frames.size();
+  plan.from_poses = sweepMotions(frames, scoring.max_pose_gap_s, scoring.sweep_period_s);
+  plan.from_scan.resize(n);
+  plan.used.resize(n);
+  if (examine_scans || scoring.deskew == Deskew::kScan || scoring.deskew == Deskew::kAuto) {
+    SweepMotionOptions seam;
+    seam.period_s = scoring.sweep_period_s;
+    for (std::size_t i = 0; i < n; ++i)
+      if (frames[i].hasScan()) plan.from_scan[i] = estimateSweepMotion(frames[i].points_lidar, seam);
+  }
+  int moving = 0, still = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!plan.from_poses[i] || !plan.from_scan[i]) continue;
+    const double pose_speed = plan.from_poses[i]->velocity_lidar_mps.norm();
+    if (pose_speed < 1.0) continue;
+    (plan.from_scan[i]->motion.velocity_lidar_mps.norm() < pose_speed / 3.0 ? still : moving) += 1;
+  }
+  if (still + moving > 0) plan.motion_compensated = still > moving;
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto scan = plan.from_scan[i] ? std::optional<SweepMotion>(plan.from_scan[i]->motion) : std::nullopt;
+    switch (scoring.deskew) {
+      case Deskew::kOff: break;
+      case Deskew::kPoses: plan.used[i] = plan.from_poses[i]; break;
+      case Deskew::kScan: plan.used[i] = scan; break;
+      case Deskew::kAuto:
+        if (plan.motion_compensated.value_or(false)) break;
+        plan.used[i] = scan ? scan : plan.from_poses[i];
+        break;
+    }
+  }
+  return plan;
+}
+
 PreparedFrames prepareEdgeFrames(const std::vector<Frame>& frames, const std::vector<Eigen::Isometry3d>& T_reference,
                                  const EdgeAlignmentOptions& scoring, const std::vector<std::optional<SweepMotion>>& motion) {
   assert(frames.size() == T_reference.size());
   PreparedFrames out;
-  const auto& sweeps = !motion.empty() || !scoring.deskew
-                           ? motion
-                           : sweepMotions(frames, scoring.max_pose_gap_s, scoring.sweep_period_s);
+  const auto& sweeps = !motion.empty() ? motion : planDeskew(frames, scoring).used;
   for (std::size_t i = 0; i < frames.size(); ++i) {
     const Frame& f = frames[i];
     if (!f.hasImage() || !f.hasScan() || !f.camera.isValid()) continue;
@@ -193,7 +227,8 @@ DriftRefineResult refineExtrinsic(const std::vector<Frame>& frames, const std::v
   assert(options.isValid());
   assert(frames.size() == T_start.size());
   DriftRefineResult result;
-  const PreparedFrames at_start = prepareEdgeFrames(frames, T_start, options.scoring);
+  const auto motion = planDeskew(frames, options.scoring).used;
+  const PreparedFrames at_start = prepareEdgeFrames(frames, T_start, options.scoring, motion);
   assert(!at_start.frames.empty());
   result.initial_score = correctedScore(at_start, Eigen::Isometry3d::Identity());
   for (const ScanBlock& block : options.scans) {
@@ -203,7 +238,7 @@ DriftRefineResult refineExtrinsic(const std::vector<Frame>& frames, const std::v
   // Depth edges are selected again around the scanned estimate, so none are lost at the border.
   std::vector<Eigen::Isometry3d> current;
   for (const auto& T : T_start) current.push_back(result.correction * T);
-  const PreparedFrames prepared = prepareEdgeFrames(frames, current, options.scoring);
+  const PreparedFrames prepared = prepareEdgeFrames(frames, current, options.scoring, motion);
   Eigen::Isometry3d C = Eigen::Isometry3d::Identity();
   result.final_score = correctedScore(prepared, C);
   for (const DriftStage& stage : options.stages) {

@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "pipeline/calib/edge_alignment.hpp"
+#include "pipeline/calib/sweep_motion.hpp"
 #include "pipeline/frame.hpp"
 
 namespace semmap::calib {
@@ -81,9 +82,23 @@ DriftRefineResult refineExtrinsic(const std::vector<Frame>& frames, const std::v
 DriftRefineResult refineExtrinsic(const std::vector<Frame>& frames, const Eigen::Isometry3d& T_start,
                                   const DriftRefineOptions& options = {});
 
+/// What de-skewing does with each frame of a drive, and why (EdgeAlignmentOptions::deskew).
+struct SweepPlan {
+  std::vector<std::optional<SweepMotion>> from_poses;         // sweepMotions
+  std::vector<std::optional<SweepMotionEstimate>> from_scan;  // estimateSweepMotion, when asked for
+  std::vector<std::optional<SweepMotion>> used;               // what prepareEdgeFrames applies
+  /// Whether the scans are motion-compensated already, when frames with poses at >= 1 m/s also
+  /// show their seam: true when most of them show less than a third of the poses' speed.
+  std::optional<bool> motion_compensated;
+};
+
+/// Plans the de-skew of `frames` under scoring.deskew. The scans' seams are examined for kScan
+/// and kAuto, and for any mode when `examine_scans` (diagnostics: a drift check reports them).
+SweepPlan planDeskew(const std::vector<Frame>& frames, const EdgeAlignmentOptions& scoring, bool examine_scans = false);
+
 /// Frames prepared for scoring, each with its own reference extrinsic; frames without an image
 /// or scan are skipped (their entries are left out of both outputs). Scans are de-skewed with
-/// `motion` when given, else (scoring.deskew) with sweepMotions of the frames.
+/// `motion` when given, else as planDeskew(frames, scoring).used.
 struct PreparedFrames {
   std::vector<EdgeFrame> frames;
   std::vector<Eigen::Isometry3d> T_reference;

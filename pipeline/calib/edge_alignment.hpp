@@ -75,11 +75,21 @@ struct EdgeAlignmentOptions {
   /// Edge points are kept if they project inside the image grown by this fraction of its size
   /// with the frame's own extrinsic: perturbed extrinsics must still see them.
   double frustum_margin_fraction = 0.1;
-  /// Several frames of a drive (prepareEdgeFrames, drift_refine.hpp): de-skew each scan with the
-  /// lidar's velocity from its neighbours' poses, when the frames carry poses and stamps less than
-  /// max_pose_gap_s apart (see SweepMotion). Scoring skewed scans biases the translation along the
-  /// direction of travel: on KITTI raw at 2.5 m/s the forward optimum moved by ~2 cm.
-  bool deskew = true;
+  /// How prepareEdgeFrames (drift_refine.hpp) de-skews the scans of a drive (see SweepMotion):
+  ///  kPoses — with the lidar's velocity from neighbouring frames' poses, when the frames carry
+  ///           poses and stamps less than max_pose_gap_s apart (the default);
+  ///  kScan  — with the velocity each scan shows where its sweep starts and ends
+  ///           (sweep_motion.hpp), where that is determined: for scans without poses;
+  ///  kAuto  — first ask the scans whether they are skewed at all: if the seams of the frames that
+  ///           show one are still (|v| below a third of the poses' speed, poses at >= 1 m/s), the
+  ///           data are motion-compensated already and nothing is done; otherwise as kScan, with
+  ///           kPoses for frames whose seam tells nothing;
+  ///  kOff.
+  /// KITTI's scans are compensated by the provider; kPoses then adds an azimuth-dependent shift of
+  /// about ±1 cm at the image's edges (2.4 m/s), which moves the weakly constrained forward optimum
+  /// by ~2 cm (docs/calibration.md, "Drift check" gives both sets of numbers).
+  enum class Deskew { kOff, kPoses, kScan, kAuto };
+  Deskew deskew = Deskew::kPoses;
   double max_pose_gap_s = 0.5;
   double sweep_period_s = 0.1;
   ScanRingOptions rings;

@@ -46,5 +46,6 @@ target_sources(semmap_pipeline_tests PRIVATE
   calib_extrinsic_error_test.cpp
   calib_edge_alignment_test.cpp
   calib_drift_refine_test.cpp
+  calib_sweep_motion_test.cpp
 )
 target_link_libraries(semmap_pipeline_tests PRIVATE semmap::drivers)

@@ -100,7 +100,7 @@ TEST(CalibDriftRefine, PreparedFramesAreDeskewedFromTheirPoses) {
   const auto frames = drivingPastAPost();
   const std::vector<Eigen::Isometry3d> T(frames.size(), frames[0].T_camera_lidar);
   EdgeAlignmentOptions skewed = DriftRefineOptions::sharpScoring();
-  skewed.deskew = false;
+  skewed.deskew = EdgeAlignmentOptions::Deskew::kOff;
   const PreparedFrames as_scanned = prepareEdgeFrames(frames, T, skewed);
   const PreparedFrames deskewed = prepareEdgeFrames(frames, T, DriftRefineOptions::sharpScoring());
   ASSERT_EQ(deskewed.frames.size(), 3u);
