@@ -177,57 +177,87 @@ bool cellCoord(const Eigen::Vector3f& p, double cell_size_m, std::array<int, 3>*
 class CellGrid {
  public:
   CellGrid(const PointMatrix& points, double cell_size_m) {
-    std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed;
-    keyed.reserve(static_cast<std::size_t>(points.rows()));
-    cell_of_point_.assign(static_cast<std::size_t>(points.rows()), -1);
-    std::vector<std::array<int, 3>> coords(static_cast<std::size_t>(points.rows()));
-    for (Eigen::Index i = 0; i < points.rows(); ++i) {
-      auto& c = coords[static_cast<std::size_t>(i)];
-      if (cellCoord(pointAt(points, static_cast<std::uint32_t>(i)), cell_size_m, &c))
-        keyed.emplace_back(cellKey(c), static_cast<std::uint32_t>(i));
+    const auto n = static_cast<std::size_t>(points.rows());
+    cell_of_point_.assign(n, -1);
+    std::vector<std::array<int, 3>> coords(n);
+    std::vector<std::uint32_t> valid;
+    valid.reserve(n);
+    std::array<int, 3> lo{std::numeric_limits<int>::max(), std::numeric_limits<int>::max(), std::numeric_limits<int>::max()};
+    std::array<int, 3> hi{std::numeric_limits<int>::min(), std::numeric_limits<int>::min(), std::numeric_limits<int>::min()};
+    for (std::size_t i = 0; i < n; ++i) {
+      auto& c = coords[i];
+      if (!cellCoord(pointAt(points, static_cast<std::uint32_t>(i)), cell_size_m, &c)) continue;
+      valid.push_back(static_cast<std::uint32_t>(i));
+      for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], c[a]), hi[a] = std::max(hi[a], c[a]);
     }
-    // By cell key; ties keep their (ascending) point order, as std::sort of the pairs did.
-    radixSort(keyed, [](const auto& e) { return e.first; }, 3 * kKeyBits);
-    for (std::size_t k = 0; k < keyed.size(); ++k) {
-      if (cells_.empty() || cells_.back().key != keyed[k].first) {
-        cells_.emplace_back();
-        cells_.back().key = keyed[k].first;
-        cells_.back().coord = coords[keyed[k].second];
+    if (valid.empty()) return;
+    // Sorted by a dense key over the cells' bounding box: lexicographic in (x, y, z) like
+    // cellKey, so the same order, but a few bits wide instead of 63 — two or three radix passes
+    // instead of five or six. Ties keep their ascending point order.
+    const auto span_y = static_cast<std::uint64_t>(hi[1] - lo[1] + 1), span_z = static_cast<std::uint64_t>(hi[2] - lo[2] + 1);
+    auto dense = [&](std::uint32_t row) {
+      const auto& c = coords[row];
+      return (static_cast<std::uint64_t>(c[0] - lo[0]) * span_y + static_cast<std::uint64_t>(c[1] - lo[1])) * span_z +
+             static_cast<std::uint64_t>(c[2] - lo[2]);
+    };
+    std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed;
+    keyed.reserve(valid.size());
+    for (const std::uint32_t row : valid) keyed.emplace_back(dense(row), row);
+    const std::uint64_t top = static_cast<std::uint64_t>(hi[0] - lo[0] + 1) * span_y * span_z - 1;  // largest key
+    radixSort(keyed, [](const auto& e) { return e.first; }, std::max(1, static_cast<int>(std::bit_width(top))));
+    for (std::size_t begin = 0; begin < keyed.size();) {
+      std::size_t end = begin + 1;
+      while (end < keyed.size() && keyed[end].first == keyed[begin].first) ++end;
+      Cell& cell = cells_.emplace_back();
+      cell.coord = coords[keyed[begin].second];
+      cell.key = cellKey(cell.coord);
+      cell.rows.reserve(end - begin);
+      for (std::size_t k = begin; k < end; ++k) {
+        cell.rows.push_back(keyed[k].second);
+        cell_of_point_[keyed[k].second] = static_cast<std::int32_t>(cells_.size() - 1);
       }
-      cells_.back().rows.push_back(keyed[k].second);
-      cell_of_point_[keyed[k].second] = static_cast<std::int32_t>(cells_.size() - 1);
+      begin = end;
     }
   }
 
   const std::vector<Cell>& cells() const { return cells_; }
   std::int32_t cellOfPoint(std::size_t row) const { return cell_of_point_[row]; }
 
-  /// Index of the cell at coord, or -1 (cells are sorted by key: binary search).
-  int find(const std::array<int, 3>& coord) const {
-    for (int a = 0; a < 3; ++a)
-      if (coord[a] + kKeyOffset < 0 || coord[a] + kKeyOffset > kKeyMax) return -1;
-    const std::uint64_t key = cellKey(coord);
-    const auto it = std::lower_bound(cells_.begin(), cells_.end(), key,
-                                     [](const Cell& c, std::uint64_t k) { return c.key < k; });
-    return it != cells_.end() && it->key == key ? static_cast<int>(it - cells_.begin()) : -1;
-  }
 
-  /// Calls f(neighbour index) for each existing cell of the 26-neighbourhood of cell i; with
-  /// `forward_only`, only for the 13 neighbours with a larger key (each pair visited once).
+  /// Calls f(neighbour index) for each existing cell of the 26-neighbourhood of cell i, in
+  /// (dx, dy, dz) order; with `forward_only`, only for the 13 neighbours with a larger key (each
+  /// pair visited once). Cells are sorted by key, z last: the three cells (x+dx, y+dy, z−1..z+1)
+  /// are consecutive, so one binary search per (dx, dy) finds them.
   template <typename F>
   void forEachNeighbour(std::size_t i, bool forward_only, F&& f) const {
     const auto& c = cells_[i].coord;
     for (int dx = -1; dx <= 1; ++dx)
-      for (int dy = -1; dy <= 1; ++dy)
+      for (int dy = -1; dy <= 1; ++dy) {
+        if (forward_only && (dx < 0 || (dx == 0 && dy < 0))) continue;  // every key there is smaller
+        std::size_t j = lowerBound({c[0] + dx, c[1] + dy, c[2] - 1});
         for (int dz = -1; dz <= 1; ++dz) {
-          if (dx == 0 && dy == 0 && dz == 0) continue;
-          const int j = find({c[0] + dx, c[1] + dy, c[2] + dz});
-          if (j < 0 || (forward_only && cells_[static_cast<std::size_t>(j)].key < cells_[i].key)) continue;
-          f(static_cast<std::size_t>(j));
+          const Cell* cell = j < cells_.size() ? &cells_[j] : nullptr;
+          if (!cell || cell->coord[0] != c[0] + dx || cell->coord[1] != c[1] + dy || cell->coord[2] != c[2] + dz) continue;
+          const std::size_t hit = j++;
+          if ((dx == 0 && dy == 0 && dz == 0) || (forward_only && cells_[hit].key < cells_[i].key)) continue;
+          f(hit);
         }
+      }
   }
 
  private:
+  /// Index of the first cell whose key is not below coord's (cells_.size() if none). Coords
+  /// beyond the key's range compare as the range's ends, which no cell has.
+  std::size_t lowerBound(const std::array<int, 3>& coord) const {
+    std::array<int, 3> clamped;
+    for (int a = 0; a < 3; ++a)
+      clamped[a] = static_cast<int>(std::clamp<std::int64_t>(coord[a], -kKeyOffset, kKeyMax - kKeyOffset));
+    const std::uint64_t key = cellKey(clamped);
+    const auto it = std::lower_bound(cells_.begin(), cells_.end(), key,
+                                     [](const Cell& cell, std::uint64_t k) { return cell.key < k; });
+    return static_cast<std::size_t>(it - cells_.begin());
+  }
+
   std::vector<Cell> cells_;
   std::vector<std::int32_t> cell_of_point_;
 };
@@ -361,7 +391,7 @@ void adoptNeighbourInliers(const PointMatrix& points, const CellGrid& grid, cons
       seg.patches[static_cast<std::size_t>(best_patch)].indices.push_back(r);
     }
   }
-  for (auto& patch : seg.patches) std::sort(patch.indices.begin(), patch.indices.end());
+  for (auto& patch : seg.patches) radixSortValues(patch.indices);
 }
 
 GroundPlane nominalGround(const PlaneOptions& o) {
