@@ -218,9 +218,11 @@ std::optional<SweepMotionEstimate> estimateSweepMotion(const PointMatrix& points
       g += w * e * obs->J;
       if (std::abs(e) <= k) sq_sum += e * e, ++inliers, facing += forwardWeight(*obs);
     }
+    // Too little seen of the direction of travel: H is (nearly) singular along it.
+    if (facing < o.min_forward_points) return std::nullopt;
     v -= H.ldlt().solve(g);
+    if (!v.allFinite()) return std::nullopt;
   }
-  if (facing < o.min_forward_points) return std::nullopt;
   const double var_x = sq_sum / std::max(1, inliers - 3) * H.inverse()(0, 0);
   if (!(std::isfinite(var_x) && var_x >= 0.0)) return std::nullopt;
   SweepMotionEstimate out;

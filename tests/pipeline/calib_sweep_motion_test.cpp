@@ -87,6 +87,10 @@ TEST(CalibSweepMotion, EmptyOrNonFiniteCloudsGiveNoEstimate) {
   EXPECT_FALSE(estimateSweepMotion(PointMatrix(0, 4)).has_value());
   PointMatrix nan = PointMatrix::Constant(500, 4, std::numeric_limits<float>::quiet_NaN());
   EXPECT_FALSE(estimateSweepMotion(nan).has_value());
+  // Scattered returns (rain, foliage) behind the vehicle: no planar patches, no estimate.
+  PointMatrix noise = 20.0f * PointMatrix::Random(20000, 4);
+  noise.col(0) = -noise.col(0).cwiseAbs();
+  EXPECT_FALSE(estimateSweepMotion(noise).has_value());
 }
 
 TEST(CalibSweepMotion, OptionsValidation) {
