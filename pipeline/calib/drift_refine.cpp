@@ -80,6 +80,11 @@ bool DriftRefineOptions::isValid(std::string* why) const {
   for (const auto& s : stages)
     if (!(s.rotation_step_deg > 0.0) || !(s.translation_step_m > 0.0) || s.max_moves < 1)
       return fail("stages: steps must be > 0 and max_moves >= 1");
+  for (const double h : hop_translations_m)
+    if (!(h > 0.0)) return fail("hop_translations_m must be > 0");
+  if (!(hop_stage.rotation_step_deg > 0.0) || !(hop_stage.translation_step_m > 0.0) || hop_stage.max_moves < 1 ||
+      hop_rounds < 0)
+    return fail("hop_stage: steps must be > 0 and max_moves >= 1; hop_rounds >= 0");
   return scoring.isValid(why);
 }
 
@@ -220,6 +225,29 @@ Eigen::Isometry3d localSearch(const PreparedFrames& prepared, Eigen::Isometry3d 
   return C;
 }
 
+/// Part 3, one round: the best of the hops from C (translation axes × ± hop sizes, each refined
+/// at the hop stage), refined by the last stage; adopted only if it scores above C.
+bool hop(const PreparedFrames& prepared, const DriftRefineOptions& o, Eigen::Isometry3d* C, DriftRefineResult* r) {
+  Eigen::Isometry3d best_C = *C;
+  double best = r->final_score;
+  for (int axis = 3; axis < 6; ++axis)
+    for (const double size : o.hop_translations_m)
+      for (const double sign : {-1.0, 1.0}) {
+        Eigen::Matrix<double, 6, 1> delta = Eigen::Matrix<double, 6, 1>::Zero();
+        delta[axis] = sign * size;
+        double score = 0.0;
+        const Eigen::Isometry3d found = localSearch(prepared, moveCamera(*C, delta), o.hop_stage, &score, &r->evaluations, &r->moves);
+        if (score > best) best = score, best_C = found;
+      }
+  if (!(best > r->final_score)) return false;
+  double refined = best;
+  if (!o.stages.empty()) best_C = localSearch(prepared, best_C, o.stages.back(), &refined, &r->evaluations, &r->moves);
+  *C = best_C;
+  r->final_score = refined;
+  ++r->hops;
+  return true;
+}
+
 }  // namespace
 
 DriftRefineResult refineExtrinsic(const std::vector<Frame>& frames, const std::vector<Eigen::Isometry3d>& T_start,
@@ -243,6 +271,10 @@ DriftRefineResult refineExtrinsic(const std::vector<Frame>& frames, const std::v
   result.final_score = correctedScore(prepared, C);
   for (const DriftStage& stage : options.stages) {
     C = localSearch(prepared, C, stage, &result.final_score, &result.evaluations, &result.moves);
+    result.stage_corrections.push_back(C * result.correction);
+  }
+  for (int round = 0; round < options.hop_rounds && !options.hop_translations_m.empty(); ++round) {
+    if (!hop(prepared, options, &C, &result)) break;
     result.stage_corrections.push_back(C * result.correction);
   }
   result.correction = C * result.correction;

@@ -52,6 +52,15 @@ struct DriftRefineOptions {
   std::vector<ScanBlock> scans = defaultScans();
   /// Part 2, coarse to fine: 0.25° / 2 cm, 0.1° / 1 cm, 0.05° / 5 mm.
   std::vector<DriftStage> stages = {{0.25, 0.02, 12}, {0.1, 0.01, 12}, {0.05, 0.005, 12}};
+  /// Part 3, hops out of local optima: the score has several close maxima along the
+  /// translation axes (an edge offset by one image texture period, a pixel, trades against
+  /// centimetres of shift), and the local search stops at the first. From the result, each
+  /// translation axis is shifted by ± each of these, a search at `hop_stage` runs from there, and
+  /// the best-scoring hop (if it beats the result) is refined by the last stage; again, up to
+  /// hop_rounds times, while a hop improves the score. Empty = no hops.
+  std::vector<double> hop_translations_m = {0.02, 0.04};
+  DriftStage hop_stage = {0.1, 0.01, 12};
+  int hop_rounds = 2;
 
   static EdgeAlignmentOptions sharpScoring();
   static std::vector<ScanBlock> defaultScans();
@@ -68,7 +77,8 @@ struct DriftRefineResult {
   double final_score = 0.0;
   int evaluations = 0;         // score evaluations (each over all frames)
   int moves = 0;
-  std::vector<Eigen::Isometry3d> stage_corrections;  // after each scan block, then each level
+  std::vector<Eigen::Isometry3d> stage_corrections;  // after each scan block, then each level, then each hop
+  int hops = 0;                                      // hops that improved the score
 };
 
 /// Refines the extrinsic of frames taken with one rig. `T_start` holds one start per frame —

@@ -24,10 +24,11 @@ struct Outcome {
 };
 
 /// Perturbs every frame's own extrinsic on the lidar side, refines, and measures against them.
-Outcome refineFromPerturbed(const std::vector<Frame>& frames, const Eigen::Vector3d& rpy, const Eigen::Vector3d& xyz) {
+Outcome refineFromPerturbed(const std::vector<Frame>& frames, const Eigen::Vector3d& rpy, const Eigen::Vector3d& xyz,
+                            const DriftRefineOptions& options = {}) {
   std::vector<Eigen::Isometry3d> start;
   for (const auto& f : frames) start.push_back(perturbExtrinsic(f.T_camera_lidar, rpy, xyz));
-  const DriftRefineResult r = refineExtrinsic(frames, start, DriftRefineOptions{});
+  const DriftRefineResult r = refineExtrinsic(frames, start, options);
   Outcome o{};
   for (std::size_t i = 0; i < frames.size(); ++i) {
     o.start_rot = std::max(o.start_rot, rotationErrorDeg(start[i], frames[i].T_camera_lidar));
@@ -130,6 +131,21 @@ TEST(CalibDriftRefine, KittiRawRecoversThePerturbedExtrinsic) {
   EXPECT_GT(o.final_score, o.start_score);
 }
 
+// From this start the local search stops in a lower maximum 3.1 cm off; the hops leave it.
+TEST(CalibDriftRefine, HopsLeaveALowerLocalMaximumOnKittiRaw) {
+  SEMMAP_SHARED_OR_SKIP(root, "kitti-raw/2011_09_26/2011_09_26_drive_0052_sync");
+  const auto frames = openFrames(root);
+  DriftRefineOptions no_hops;
+  no_hops.hop_rounds = 0;
+  const Outcome stuck = refineFromPerturbed(frames, {1.0, 1.0, 1.0}, {0.05, 0.05, 0.05}, no_hops);
+  const Outcome hopped = refineFromPerturbed(frames, {1.0, 1.0, 1.0}, {0.05, 0.05, 0.05});
+  RecordProperty("without_hops_translation_error_m", std::to_string(stuck.final_trans));
+  RecordProperty("with_hops_translation_error_m", std::to_string(hopped.final_trans));
+  EXPECT_GT(hopped.final_score, stuck.final_score);
+  EXPECT_LT(hopped.final_trans, 0.03);
+  EXPECT_LT(hopped.final_rot, 0.5);
+}
+
 TEST(CalibDriftRefine, KittiObjectRecoversThePerturbedRotation) {
   SEMMAP_SHARED_OR_SKIP(root, "kitti-object/object/training");
   const auto frames = openFrames(root);
@@ -150,6 +166,13 @@ TEST(CalibDriftRefine, OptionsValidation) {
   o.stages[0].max_moves = 0;
   EXPECT_FALSE(o.isValid(&why));
   EXPECT_NE(why.find("stages"), std::string::npos);
+  o = {};
+  o.hop_translations_m = {0.02, -0.01};
+  EXPECT_FALSE(o.isValid(&why));
+  EXPECT_NE(why.find("hop_translations_m"), std::string::npos);
+  o = {};
+  o.hop_rounds = -1;
+  EXPECT_FALSE(o.isValid(&why));
 }
 
 }  // namespace
