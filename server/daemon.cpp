@@ -3,10 +3,13 @@
 #include <GeographicLib/LocalCartesian.hpp>
 #include <pthread.h>
 #include <sys/resource.h>
+#include <sys/syscall.h>
 #include <unistd.h>
 #include <signal.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <cstdint>
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -41,6 +44,30 @@ double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>
 
 /// Names the calling thread (≤ 15 characters) for top -H, perf and gdb.
 void nameThisThread(const char* name) { pthread_setname_np(pthread_self(), name); }
+
+/// Linux's sched_setattr(2) argument (glibc 2.36 has no wrapper).
+struct SchedAttr {
+  std::uint32_t size, sched_policy;
+  std::uint64_t sched_flags;
+  std::int32_t sched_nice;
+  std::uint32_t sched_priority;
+  std::uint64_t sched_runtime, sched_deadline, sched_period;
+  std::uint32_t sched_util_min, sched_util_max;
+};
+
+/// Asks the fair scheduler (EEVDF, Linux ≥ 6.12) for time slices of `slice_ms` for the calling
+/// thread, keeping its policy and nice value. Returns false when the kernel refuses.
+bool setThisThreadSlice(double slice_ms) {
+  if (slice_ms <= 0) return true;
+  SchedAttr attr{};
+  attr.size = sizeof attr;
+  attr.sched_policy = SCHED_OTHER;
+  errno = 0;
+  const int nice = getpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()));
+  attr.sched_nice = errno == 0 ? nice : 0;
+  attr.sched_runtime = static_cast<std::uint64_t>(slice_ms * 1e6);
+  return ::syscall(SYS_sched_setattr, ::gettid(), &attr, 0) == 0;
+}
 
 // ---------------------------------------------------------------------------------------------
 // Configuration file
@@ -142,6 +169,8 @@ void readIngest(Section s, IngestConfig& c) {
   s.readNumber("workers", c.workers, 1, 64);
   s.readNumber("labeller_threads", c.labeller_threads, 1, 2);
   s.readNumber("worker_nice", c.worker_nice, -20, 19);
+  s.readNumber("worker_slice_ms", c.worker_slice_ms, 0.0, 100.0);
+  if (c.worker_slice_ms > 0 && c.worker_slice_ms < 0.1) badConfig(s.path("worker_slice_ms"), "must be 0 or 0.1..100");
   s.readString("worker_policy", c.worker_policy);
   if (c.worker_policy != "nice" && c.worker_policy != "fifo")
     badConfig(s.path("worker_policy"), "must be \"nice\" or \"fifo\"");
@@ -510,6 +539,13 @@ class Ingest final : public api::FrameSink {
     if (config_.worker_nice != 0 && setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), config_.worker_nice) != 0)
       log_("cannot set the labelling thread's nice value to " + std::to_string(config_.worker_nice) +
            " (a negative one needs CAP_SYS_NICE); continuing at normal priority");
+    applySlice("labelling");
+  }
+
+  /// IngestConfig::worker_slice_ms for the calling pipeline thread.
+  void applySlice(const char* what) {
+    if (!setThisThreadSlice(config_.worker_slice_ms))
+      log_(std::string("cannot set the ") + what + " thread's time slice (needs Linux 6.12 or later); using the default");
   }
 
   void labelLoop() {
@@ -546,6 +582,7 @@ class Ingest final : public api::FrameSink {
   }
 
   void writeLoop() {
+    applySlice("map writer");
     while (auto job = labelled_.pop()) {
       const auto t0 = Clock::now();
       try {
@@ -818,6 +855,8 @@ struct Daemon::Impl {
     std::thread feeder;
     if (source && ingest) feeder = std::thread([this] {
       nameThisThread("semmap-feed");
+      if (!setThisThreadSlice(config.ingest.worker_slice_ms))
+        log("cannot set the feeder thread's time slice (needs Linux 6.12 or later); using the default");
       feedSource();
     });
 

@@ -44,6 +44,12 @@ struct IngestConfig {
   /// frames, p99 ~7 ms; nice 10 labels ~25 %, p99 ~6 ms — README "Measured"). To serve a
   /// fixed query rate *and* every frame, cap the rate (http.max_requests_per_s) instead.
   int worker_nice = 0;
+  /// Time slice the fair scheduler (EEVDF, Linux ≥ 6.12, sched_setattr's sched_runtime) gives
+  /// the pipeline threads — labelling, map writer, source feeder — [ms]; 0 = the kernel's default
+  /// (0.75 ms × (1 + log₂ cores): 1.4 ms read on this 2-core VM). A query that wakes while both cores run pipeline work waits up to a slice, so
+  /// a short slice (0.1–0.5) cuts the queries' tail latency while frames are mapped, for a little
+  /// more switching (README "Measured", docs/api.md). Range 0 or 0.1..100.
+  double worker_slice_ms = 0.0;
   /// "nice": the labelling threads run under the normal scheduler at worker_nice. "fifo": they
   /// run SCHED_FIFO (priority 1, needs CAP_SYS_NICE or RLIMIT_RTPRIO; falls back to "nice"
   /// with a log line): labelling then owns the core it runs on and can no longer be starved by

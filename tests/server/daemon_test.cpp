@@ -39,7 +39,7 @@ TEST(ApplyConfigFile, ReadsEverySection) {
       "map_create": {"origin": [51.7, -1.2, 100], "resolution_m": 0.2},
       "map_options": {"memory_budget_mb": 64, "flush_every_frames": 200, "warm_up_s": 0},
       "ingest": {"queue_capacity": 3, "workers": 2, "replay_speed": 0, "loop_source": true, "worker_nice": -5,
-                 "worker_policy": "fifo"},
+                 "worker_policy": "fifo", "worker_slice_ms": 0.3},
       "http": {"profile": "httplib-defaults", "threads": 32, "keep_alive_timeout_s": 1.5, "max_body_mb": 8,
                "cors_origins": ["https://ui.example"], "max_requests_per_s": 11000, "request_burst": 8},
       "auth": {"write_token": "w", "reads_open": false, "read_token": "r"},
@@ -58,6 +58,7 @@ TEST(ApplyConfigFile, ReadsEverySection) {
   EXPECT_EQ(c.ingest.workers, 2);
   EXPECT_TRUE(c.ingest.loop_source);
   EXPECT_EQ(c.ingest.worker_nice, -5);
+  EXPECT_DOUBLE_EQ(c.ingest.worker_slice_ms, 0.3);
   EXPECT_DOUBLE_EQ(c.http.connection.max_requests_per_s, 11000);
   EXPECT_EQ(c.http.connection.request_burst, 8u);
   EXPECT_EQ(c.ingest.worker_policy, "fifo");
@@ -81,6 +82,8 @@ TEST(ApplyConfigFile, NamesUnknownKeysWrongTypesAndBadValues) {
   expectConfigError(R"({"http": {"profile": "fast"}})", "http.profile");
   expectConfigError(R"({"ingest": {"worker_policy": "realtime"}})", "ingest.worker_policy");
   expectConfigError(R"({"ingest": {"worker_nice": -21}})", "ingest.worker_nice");
+  expectConfigError(R"({"ingest": {"worker_slice_ms": 0.05}})", "ingest.worker_slice_ms");
+  expectConfigError(R"({"ingest": {"worker_slice_ms": 200}})", "ingest.worker_slice_ms");
   expectConfigError(R"({"http": {"max_requests_per_s": -1}})", "http.max_requests_per_s");
   expectConfigError(R"({"http": {"request_burst": 0}})", "http.request_burst");
   expectConfigError(R"({"http": {"cors_origins": "https://ui.example"}})", "http.cors_origins");

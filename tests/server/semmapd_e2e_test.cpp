@@ -114,6 +114,7 @@ class Daemon {
     return waitExit(timeout);
   }
   std::string log() const { return readFile(log_path_); }
+  pid_t pid() const { return pid_; }
 
  private:
   pid_t pid_ = -1;
@@ -163,7 +164,7 @@ TEST(SemmapdE2E, MapsLiveAnswersQueriesAndKeepsEveryAcknowledgedFrameAcrossSigte
 
   const std::string dir = test::tempDir("semmapd-e2e");
   const std::string map_path = dir + "/live.db";
-  std::ofstream(dir + "/config.json") << R"({"ingest": {"replay_speed": 0, "queue_capacity": 4},
+  std::ofstream(dir + "/config.json") << R"({"ingest": {"replay_speed": 0, "queue_capacity": 4, "worker_slice_ms": 0.3},
                                              "http": {"threads": 16}})";
   Daemon daemon({binary, "--map", map_path, "--model", *model, "--source", kSource, "--config", dir + "/config.json",
                  "--listen", "127.0.0.1:0"},
@@ -187,6 +188,17 @@ TEST(SemmapdE2E, MapsLiveAnswersQueriesAndKeepsEveryAcknowledgedFrameAcrossSigte
     ++queries_ok;
   }
   ASSERT_GE(frames_seen, 3) << "the live source did not map 3 frames in 90 s\n" << daemon.log();
+  // ingest.worker_slice_ms reached the pipeline threads (where the kernel shows slices).
+  const std::string task_dir = "/proc/" + std::to_string(daemon.pid()) + "/task";
+  for (const auto& task : std::filesystem::directory_iterator(task_dir)) {
+    std::string comm = readFile(task.path().string() + "/comm");
+    comm.erase(comm.find_last_not_of('\n') + 1);
+    const std::string sched = readFile(task.path().string() + "/sched");
+    const auto at = sched.find("se.slice");
+    if (at == std::string::npos || (comm != "semmap-write" && comm != "semmap-label")) continue;
+    const std::string line = sched.substr(at, sched.find('\n', at) - at);
+    EXPECT_EQ(std::stoll(line.substr(line.find(':') + 1)), 300000) << comm << ": " << line;
+  }
   EXPECT_GT(queries_ok, 0);
   auto near = http.Get("/v1/nearest?class=ground&x=10&y=0&k=3");
   ASSERT_TRUE(near);
