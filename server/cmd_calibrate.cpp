@@ -354,6 +354,7 @@ int runDriftCheck(const cli::ArgParser& args) {
     j["official_is_best"] = official_best;
     j["deskew"] = sweepJson(frames, sweeps, args.maybe("--deskew").value_or("poses"));
     j["evaluations"] = refined.evaluations;
+    j["hops"] = refined.hops;
     j["seconds"] = seconds;
     if (truth) {
       j["final"]["true_rotation_error_deg"] = calib::rotationErrorDeg(final_T.front(), *truth);
