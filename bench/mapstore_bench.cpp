@@ -3,8 +3,9 @@
 // points), nearest-class query latency on a 1 km synthetic drive, memory per km, and the
 // fusion report (per-class IoU, single-frame vs fused) on synthetic drives and SemanticKITTI.
 //
-// Run: build/bench/semmap_mapstore_bench [--benchmark_filter=...]; the report sections after
-// the Google Benchmark table are measured in the same process.
+// Run: build/bench/semmap_mapstore_bench [--benchmark_filter=...] [--no_reports]; the report
+// sections after the Google Benchmark table are measured in the same process.
+// BM_WriterFrameOnKilometre is the daemon writer thread's whole per-frame work (issue 5).
 #include <benchmark/benchmark.h>
 #include <octomap/OcTree.h>
 
@@ -16,6 +17,7 @@
 #include <functional>
 #include <iostream>
 #include <random>
+#include <string>
 #include <thread>
 
 #include <malloc.h>
@@ -110,7 +112,69 @@ void BM_OctomapInsertPointCloud(benchmark::State& state) {
   }
 }
 
+/// The daemon's writer thread per frame (issue 5): server/daemon.cpp's writeLoop calls only
+/// SemanticMap::integrate (aggregation, SQLite commit, applying the frame to the writer's
+/// trees, patching and publishing the readers' snapshots, the periodic tile flush), with the
+/// daemon's defaults (512 MiB budget, flush every 500 frames, endpoint updates). The map
+/// already holds a 1 km drive with every tile's snapshot published (as after the daemon's
+/// warm-up); a second run drives the street again from 100 m on, so every frame lands on busy
+/// tiles and the writer loads and evicts trees as a robot re-driving a mapped street makes it.
+/// Each frame is generated with the timers paused: CPU time is the writer's cost per frame.
+/// Arg 1: the writer reads the file through a memory map (MapOptions::sqlite_mmap_bytes).
+struct KilometreWriter {
+  std::unique_ptr<test::StreetScene> scene;
+  std::unique_ptr<SemanticMap> map;
+  std::int64_t run = 0;
+  std::int64_t stamp = 1;
+  std::size_t next = 100;
+
+  static KilometreWriter& instance(bool mmap) {
+    if (mmap) {
+      static KilometreWriter mapped = make(true);
+      return mapped;
+    }
+    static KilometreWriter plain = make(false);
+    return plain;
+  }
+
+  static KilometreWriter make(bool mmap) {
+    KilometreWriter k;
+    const test::StreetParams p = kittiSize(1000);
+    k.scene = std::make_unique<test::StreetScene>(p);
+    MapOptions o = mapOptions(p.origin);
+    o.memory_budget_bytes = std::size_t(512) << 20;
+    o.flush_every_frames = 500;
+    o.sqlite_mmap_bytes = mmap ? std::size_t(1) << 30 : 0;
+    k.map = SemanticMap::open(scratch(mmap ? "writer-km-mmap" : "writer-km"), o);
+    const auto first = k.map->beginRun("1km", "noisy");
+    for (std::size_t i = 0; i < k.scene->frames(); ++i) {
+      const auto f = k.scene->frame(i);
+      k.map->integrate(first, f.scan, f.pose);
+    }
+    k.map->flush();
+    k.run = k.map->beginRun("1km-again", "noisy");
+    return k;
+  }
+};
+
+void BM_WriterFrameOnKilometre(benchmark::State& state) {
+  KilometreWriter& w = KilometreWriter::instance(state.range(0) == 1);
+  std::size_t points = 0, n = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    test::SyntheticFrame f = w.scene->frame(w.next);
+    w.next = w.next + 1 < w.scene->frames() ? w.next + 1 : 100;
+    f.scan.stamp_ns = w.stamp++;
+    points += f.scan.size();
+    state.ResumeTiming();
+    benchmark::DoNotOptimize(w.map->integrate(w.run, f.scan, f.pose));
+    ++n;
+  }
+  state.counters["points/scan"] = double(points) / double(std::max<std::size_t>(n, 1));
+}
+
 BENCHMARK(BM_IntegrateEndpoints)->Unit(benchmark::kMillisecond)->MinTime(2.0);
+BENCHMARK(BM_WriterFrameOnKilometre)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->MinTime(5.0);
 BENCHMARK(BM_IntegrateRayCast)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 BENCHMARK(BM_OctomapInsertPointCloud)->Unit(benchmark::kMillisecond)->MinTime(2.0);
 
@@ -120,12 +184,17 @@ BENCHMARK(BM_OctomapInsertPointCloud)->Unit(benchmark::kMillisecond)->MinTime(2.
 /// unlike RSS, which keeps pages freed by earlier benchmarks.
 double heapInUseMb() { return double(mallinfo2().uordblks) / (1 << 20); }
 
-double rssMb() {
+/// A field of /proc/self/status in MB ("VmRSS:" all resident pages, "RssAnon:" those not
+/// backed by a file: the writer's SQLite connection reads the map file through mmap, whose
+/// clean pages count in VmRSS but are the kernel's page cache, reclaimable at any time).
+double statusMb(const std::string& field) {
   std::ifstream in("/proc/self/status");
   for (std::string line; std::getline(in, line);)
-    if (line.rfind("VmRSS:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+    if (line.rfind(field, 0) == 0) return std::stod(line.substr(field.size())) / 1024.0;
   return 0;
 }
+double rssMb() { return statusMb("VmRSS:"); }
+double anonRssMb() { return statusMb("RssAnon:"); }
 
 double fileMb(const std::string& db) {
   double bytes = 0;
@@ -191,7 +260,7 @@ void reportOneKilometre() {
   test::StreetScene scene(p);
   const std::string db = scratch("km");
   malloc_trim(0);
-  const double rss0 = rssMb(), heap0 = heapInUseMb();
+  const double rss0 = rssMb(), anon0 = anonRssMb(), heap0 = heapInUseMb();
   auto map = SemanticMap::open(db, mapOptions(p.origin));
   const auto run = map->beginRun("1km", "noisy");
   const auto t0 = std::chrono::steady_clock::now();
@@ -206,13 +275,14 @@ void reportOneKilometre() {
   const double build_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const MapInfo info = map->info();
   malloc_trim(0);
-  const double rss1 = rssMb(), heap1 = heapInUseMb();
+  const double rss1 = rssMb(), anon1 = anonRssMb(), heap1 = heapInUseMb();
   std::cout << "[1 km] " << scene.frames() << " frames at 0.1 m built in " << build_s << " s (integrate median "
             << median(integrate_ms) << " ms/frame, incl. scene-size commits): " << info.voxels << " labelled voxels, "
             << info.tiles << " tiles\n[1 km] memory: map estimate " << double(info.loaded_bytes) / (1 << 20)
             << " MB (query snapshots " << double(info.loaded_bytes - info.writer_bytes) / (1 << 20)
             << " MB + writer trees " << double(info.writer_bytes) / (1 << 20) << " MB), heap in use +"
-            << heap1 - heap0 << " MB, process RSS +" << rss1 - rss0 << " MB, file (db + wal) " << fileMb(db) << " MB\n";
+            << heap1 - heap0 << " MB, process RSS +" << rss1 - rss0 << " MB (anonymous +" << anon1 - anon0
+            << " MB), file (db + wal) " << fileMb(db) << " MB\n";
   const Latency idle = nearestLatency(*map, 2000, 7);
   std::cout << "[1 km] nearest pavement, 2000 random queries on the drive: median " << idle.median_ms << " ms, p99 "
             << idle.p99_ms << " ms, max " << idle.max_ms << " ms\n";
@@ -320,10 +390,22 @@ void reportFusion() {
 }  // namespace semmap
 
 int main(int argc, char** argv) {
+  // --no_reports: only the Google Benchmark table (the report sections take minutes).
+  bool reports = true;
+  int kept = 1;
+  for (int i = 1; i < argc; ++i) {
+    if (std::string(argv[i]) == "--no_reports") {
+      reports = false;
+    } else {
+      argv[kept++] = argv[i];
+    }
+  }
+  argc = kept;
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();
+  if (!reports) return 0;
   semmap::reportOneKilometre();
   semmap::reportRayCastRatio();
   semmap::reportFusion();

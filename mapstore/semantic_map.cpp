@@ -157,8 +157,16 @@ class SemanticMapImpl final : public SemanticMap {
   std::shared_ptr<Tile> loadTree(const TileKey& key, std::int64_t up_to_seq) const;
   /// The writer's tree of a tile (loaded when needed), under writer_mutex_.
   std::shared_ptr<Tile> writerTile(const TileKey& key, std::int64_t up_to_seq);
-  /// Drops least recently used clean trees (after writing dirty ones) until under budget.
-  void enforceWriterBudget();
+  /// Drops least recently used trees (writing dirty ones first) until under budget. Trees used
+  /// after `pinned_after` (the ones the current frame fused into) are kept above the writer's
+  /// share as long as they fit the whole memory budget: the next frame lands on them again, and
+  /// they were all in memory while this one was applied, so evicting them lowers no peak; it
+  /// only makes the next frame write them back and reload them (on a busy 1 km street the
+  /// frame's trees exceed the 64 MiB share; this cost a fifth of the writer's CPU per frame).
+  void enforceWriterBudget(std::uint64_t pinned_after = UINT64_MAX);
+  /// What the snapshots may use: the budget minus the writer's share (or its trees, when the
+  /// current frame's trees exceed that share).
+  std::size_t snapshotBudget() const;
   /// Under view_mutex_: evicts least recently used snapshots from `v` until under budget,
   /// never `keep`.
   void enforceSnapshotBudget(MapView& v, const TileKey* keep) const;
@@ -206,7 +214,7 @@ SemanticMapImpl::SemanticMapImpl(const std::string& path, const MapOptions& opti
         std::string why;
         const bool can_create = options.create_if_missing && options.isValid(&why);
         try {
-          return std::make_unique<MapStore>(path, can_create ? &create : nullptr);
+          return std::make_unique<MapStore>(path, can_create ? &create : nullptr, options.sqlite_mmap_bytes);
         } catch (const Error& e) {
           if (!options.create_if_missing) throw;
           if (!can_create && (e.kind() == ErrorKind::kNotFound || e.kind() == ErrorKind::kInvalidArgument))
@@ -269,6 +277,7 @@ bool SemanticMapImpl::integrate(std::int64_t run_id, const LabelledScan& scan, c
   // Committed. Apply it to the writer's trees (each brought up to the previous frame first),
   // then build the touched tiles' new snapshots, all while queries go on reading the old view.
   std::vector<std::pair<const TileTouch*, std::shared_ptr<Tile>>> targets;
+  const std::uint64_t frame_start = tick_.load();
   for (const TileTouch& t : touches) {
     targets.emplace_back(&t, writerTile(t.key, before));
     if (!targets.back().second) throw Error(ErrorKind::kInternal, store_->path(), "tile committed but not found");
@@ -310,7 +319,7 @@ bool SemanticMapImpl::integrate(std::int64_t run_id, const LabelledScan& scan, c
     view_ = std::move(next);
   }
   if (++frames_since_flush_ >= options_.flush_every_frames) flushLocked();
-  enforceWriterBudget();
+  enforceWriterBudget(frame_start);
   return true;
 }
 
@@ -425,12 +434,14 @@ std::shared_ptr<Tile> SemanticMapImpl::writerTile(const TileKey& key, std::int64
   return it->second.tile;
 }
 
-void SemanticMapImpl::enforceWriterBudget() {
+void SemanticMapImpl::enforceWriterBudget(std::uint64_t pinned_after) {
   std::size_t bytes = 0;
   for (const auto& [k, wt] : writer_tiles_) bytes += wt.tile->memoryBytes();
   while (bytes > writerBudget() && writer_tiles_.size() > 1) {
     auto victim = std::min_element(writer_tiles_.begin(), writer_tiles_.end(),
                                    [](const auto& a, const auto& b) { return a.second.last_used < b.second.last_used; });
+    // Only the current frame's trees are left: keep them while they fit the whole budget.
+    if (victim->second.last_used > pinned_after && bytes <= options_.memory_budget_bytes) break;
     bytes -= victim->second.tile->memoryBytes();
     flushTile(*victim->second.tile);
     writer_tiles_.erase(victim);
@@ -438,8 +449,13 @@ void SemanticMapImpl::enforceWriterBudget() {
   writer_bytes_ = bytes;
 }
 
+std::size_t SemanticMapImpl::snapshotBudget() const {
+  const std::size_t writer = std::max(writerBudget(), writer_bytes_.load());
+  return options_.memory_budget_bytes - std::min(options_.memory_budget_bytes, writer);
+}
+
 void SemanticMapImpl::enforceSnapshotBudget(MapView& v, const TileKey* keep) const {
-  const std::size_t budget = options_.memory_budget_bytes - std::min(options_.memory_budget_bytes, writerBudget());
+  const std::size_t budget = snapshotBudget();
   while (v.snapshot_bytes > budget) {
     TileEntry* victim = nullptr;
     for (auto& [k, e] : v.tiles)

@@ -119,7 +119,7 @@ StoredTile tileFrom(const sql::Query& q) {
 
 }  // namespace
 
-MapStore::MapStore(const std::string& path, const StoredMeta* create_meta) : path_(path) {
+MapStore::MapStore(const std::string& path, const StoredMeta* create_meta, std::size_t mmap_bytes) : path_(path) {
   const bool exists = std::filesystem::exists(path);
   if (!exists && !create_meta) throw Error(ErrorKind::kNotFound, path, "no such map file");
   writer_ = std::make_unique<sql::Database>(path, exists ? sql::Database::Mode::kReadWrite : sql::Database::Mode::kCreate);
@@ -145,6 +145,11 @@ MapStore::MapStore(const std::string& path, const StoredMeta* create_meta) : pat
   // The writer's page cache: each frame inserts ~0.3 MB of records into B-trees whose inner
   // pages it keeps re-reading; 16 MB (instead of SQLite's 2 MB) halves the commit time.
   db.exec("PRAGMA cache_size=-16384");
+  // Every frame updates the row of each tile it touches, and SQLite rewrites a whole row: the
+  // tile's stored tree (MBs in overflow pages) is read back and compared page by page. Through
+  // a memory map these reads are memory copies instead of a pread system call per page
+  // (bench/mapstore_bench.cpp BM_WriterFrameOnKilometre: the commit's CPU per frame halves).
+  if (mmap_bytes > 0) db.exec("PRAGMA mmap_size=" + std::to_string(mmap_bytes));
   readMeta(db);
   reader_ = std::make_unique<sql::Database>(path, sql::Database::Mode::kReadWrite);
   reader_->exec("PRAGMA query_only=ON");

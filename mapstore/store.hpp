@@ -77,7 +77,9 @@ class MapStore {
   /// An existing file is checked before anything is written to it: not SQLite or failing
   /// PRAGMA quick_check → kCorrupt; SQLite but not a semmap map → kUnsupported; a newer
   /// schema → kUnsupported; an older one is migrated in one transaction.
-  MapStore(const std::string& path, const StoredMeta* create_meta);
+  /// `mmap_bytes` > 0: the writer's connection reads the file through a memory map of up to that
+  /// size (PRAGMA mmap_size; see MapOptions::sqlite_mmap_bytes).
+  MapStore(const std::string& path, const StoredMeta* create_meta, std::size_t mmap_bytes = 0);
   ~MapStore();
 
   const StoredMeta& meta() const { return meta_; }

@@ -28,19 +28,46 @@ struct Keyed {
   bool operator<(const Keyed& o) const { return block < o.block || (block == o.block && code < o.code); }
 };
 
-std::shared_ptr<const SnapshotBlock> makeBlock(std::uint64_t code, std::vector<SnapshotVoxel> voxels) {
+/// A block holding exactly `voxels` (sorted by code, not empty): one allocation of the exact
+/// size, and one pass for the class mask and the x slice index.
+std::shared_ptr<const SnapshotBlock> makeBlock(std::uint64_t code, std::span<const SnapshotVoxel> voxels) {
   auto b = std::make_shared<SnapshotBlock>();
   b->code = code;
-  for (const auto& v : voxels) b->leaf_mask = static_cast<std::uint16_t>(b->leaf_mask | (1u << v.best));
-  voxels.shrink_to_fit();
-  b->voxels = std::move(voxels);
-  // At most 32³ = 32768 voxels a block: every offset fits in 16 bits.
-  std::size_t k = 0;
-  for (int x = 0; x <= kBlockVoxels; ++x) {
-    while (k < b->voxels.size() && (b->voxels[k].x & (kBlockVoxels - 1)) < x) ++k;
-    b->x_begin[static_cast<std::size_t>(x)] = static_cast<std::uint16_t>(k);
+  b->voxels.assign(voxels.begin(), voxels.end());
+  // At most 32³ = 32768 voxels a block: every offset fits in 16 bits. Voxels are sorted by x
+  // first, so slice x starts at the first voxel whose x within the block is ≥ x.
+  std::size_t next = 0;  // the next x_begin entry to fill
+  for (std::size_t k = 0; k < voxels.size(); ++k) {
+    const SnapshotVoxel& v = voxels[k];
+    b->leaf_mask = static_cast<std::uint16_t>(b->leaf_mask | (1u << v.best));
+    const auto x = static_cast<std::size_t>(v.x & (kBlockVoxels - 1));
+    while (next <= x) b->x_begin[next++] = static_cast<std::uint16_t>(k);
   }
+  while (next < b->x_begin.size()) b->x_begin[next++] = static_cast<std::uint16_t>(voxels.size());
   return b;
+}
+
+/// The changes in snapshot order (block, then voxel code), through an index sorted on one
+/// integer key: (block code, voxel within the block) packed into 58 bits.
+std::vector<VoxelChange> sortedByBlock(std::vector<VoxelChange> changes) {
+  struct Order {
+    std::uint64_t key;
+    std::uint32_t at;
+  };
+  std::vector<Order> order(changes.size());
+  constexpr std::uint64_t kLocalMask = kBlockVoxels - 1;
+  for (std::size_t i = 0; i < changes.size(); ++i) {
+    const SnapshotVoxel& v = changes[i].voxel;
+    const std::uint64_t local = ((std::uint64_t(v.x) & kLocalMask) << (2 * kBlockShift)) |
+                                ((std::uint64_t(v.y) & kLocalMask) << kBlockShift) |
+                                (std::uint64_t(std::uint16_t(v.z + 32768)) & kLocalMask);
+    order[i] = {(blockCode(v) << (3 * kBlockShift)) | local, static_cast<std::uint32_t>(i)};
+  }
+  std::sort(order.begin(), order.end(), [](const Order& a, const Order& b) { return a.key < b.key; });
+  std::vector<VoxelChange> sorted;
+  sorted.reserve(changes.size());
+  for (const Order& o : order) sorted.push_back(changes[o.at]);
+  return sorted;
 }
 
 void count(const SnapshotBlock& b, std::vector<std::int64_t>& counts, std::int64_t sign) {
@@ -96,7 +123,7 @@ std::shared_ptr<const TileSnapshot> TileSnapshot::fromTile(const Tile& tile, con
     std::size_t j = i;
     std::vector<SnapshotVoxel> voxels;
     while (j < all.size() && all[j].first.block == all[i].first.block) voxels.push_back(all[j++].second);
-    s->blocks_.push_back(makeBlock(all[i].first.block, std::move(voxels)));
+    s->blocks_.push_back(makeBlock(all[i].first.block, voxels));
     count(*s->blocks_.back(), s->class_counts_, +1);
     i = j;
   }
@@ -112,10 +139,14 @@ std::shared_ptr<const TileSnapshot> TileSnapshot::patched(std::vector<VoxelChang
   auto s = std::make_shared<TileSnapshot>(key_, *grid_);
   s->class_counts_ = class_counts_;
   s->class_counts_.resize(classes.size(), 0);
-  std::sort(changes.begin(), changes.end(), [](const VoxelChange& a, const VoxelChange& b) {
-    return Keyed{blockCode(a.voxel), a.voxel.code()} < Keyed{blockCode(b.voxel), b.voxel.code()};
-  });
+  changes = sortedByBlock(std::move(changes));
   s->blocks_.reserve(blocks_.size() + 16);
+  auto& counts = s->class_counts_;
+  const auto count_one = [&](const SnapshotVoxel& v, std::int64_t sign) {
+    if (v.specific < counts.size()) counts[v.specific] += sign;
+  };
+  // One scratch buffer for every merged block: each block is then allocated once, at its size.
+  std::vector<SnapshotVoxel> merged;
   auto old = blocks_.begin();
   for (std::size_t i = 0; i < changes.size();) {
     const std::uint64_t block = blockCode(changes[i].voxel);
@@ -124,23 +155,29 @@ std::shared_ptr<const TileSnapshot> TileSnapshot::patched(std::vector<VoxelChang
     // Untouched blocks before this one are shared as they are.
     while (old != blocks_.end() && (*old)->code < block) s->blocks_.push_back(*old++);
     const SnapshotBlock* before = (old != blocks_.end() && (*old)->code == block) ? (old++)->get() : nullptr;
-    if (before) count(*before, s->class_counts_, -1);
-    // Merge the block's sorted voxels with its sorted changes.
-    std::vector<SnapshotVoxel> merged;
-    merged.reserve((before ? before->voxels.size() : 0) + (j - i));
-    std::size_t k = 0;
-    const std::size_t nb = before ? before->voxels.size() : 0;
+    // Merge the block's sorted voxels with its sorted changes: the voxels between two changes
+    // are copied as one run (a frame changes a small part of most blocks it touches), and the
+    // class counts move by the voxels replaced, removed and added only.
+    merged.clear();
+    const SnapshotVoxel* k = before ? before->voxels.data() : nullptr;
+    const SnapshotVoxel* const end = before ? k + before->voxels.size() : nullptr;
     for (std::size_t c = i; c < j; ++c) {
-      const std::uint64_t code = changes[c].voxel.code();
-      while (k < nb && before->voxels[k].code() < code) merged.push_back(before->voxels[k++]);
-      if (k < nb && before->voxels[k].code() == code) ++k;  // replaced or removed
-      if (changes[c].labelled) merged.push_back(changes[c].voxel);
+      const SnapshotVoxel& change = changes[c].voxel;
+      const std::uint64_t code = change.code();
+      // A forward scan, not a binary search: the block is cold in cache, the scan streams it
+      // (and the copy then reads it from cache) where a search's probes would each miss.
+      const SnapshotVoxel* run_end = k;
+      while (run_end != end && run_end->code() < code) ++run_end;
+      merged.insert(merged.end(), k, run_end);
+      k = run_end;
+      if (k != end && k->code() == code) count_one(*k++, -1);  // replaced or removed
+      if (changes[c].labelled) {
+        merged.push_back(change);
+        count_one(change, +1);
+      }
     }
-    while (k < nb) merged.push_back(before->voxels[k++]);
-    if (!merged.empty()) {
-      s->blocks_.push_back(makeBlock(block, std::move(merged)));
-      count(*s->blocks_.back(), s->class_counts_, +1);
-    }
+    merged.insert(merged.end(), k, end);
+    if (!merged.empty()) s->blocks_.push_back(makeBlock(block, merged));
     i = j;
   }
   while (old != blocks_.end()) s->blocks_.push_back(*old++);

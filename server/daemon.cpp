@@ -159,6 +159,7 @@ void readMapCreate(Section s, MapCreateConfig& c) {
 
 void readMapRuntime(Section s, MapRuntimeConfig& c) {
   s.readNumber("memory_budget_mb", c.memory_budget_mb, 16, 1 << 20);
+  s.readNumber("sqlite_mmap_mb", c.sqlite_mmap_mb, 0, 1 << 20);
   s.readNumber("flush_every_frames", c.flush_every_frames, 1, 1e9);
   s.readNumber("warm_up_s", c.warm_up_s, 0.0, 3600.0);
   s.rejectUnknown();
@@ -750,6 +751,7 @@ struct Daemon::Impl {
     options.resolution_m = config.map_create.resolution_m;
     options.tile_size_m = config.map_create.tile_size_m;
     options.memory_budget_bytes = config.map.memory_budget_mb << 20;
+    options.sqlite_mmap_bytes = config.map.sqlite_mmap_mb << 20;
     options.flush_every_frames = config.map.flush_every_frames;
     options.model_id = model_id;
     const bool exists = std::filesystem::exists(config.map_path);

@@ -79,6 +79,10 @@ struct MapCreateConfig {
 /// How this process uses the map.
 struct MapRuntimeConfig {
   std::size_t memory_budget_mb = 512;  // LRU budget of loaded tiles
+  /// The map writer reads the file through a memory map of up to this size (MapOptions::
+  /// sqlite_mmap_bytes): ~13 ms less CPU per fused frame on a busy street, for RSS that counts
+  /// the mapped page cache. 0 = off (default).
+  std::size_t sqlite_mmap_mb = 0;
   /// Tiles are written back every this many fused frames (frames themselves are committed one
   /// by one, and a clean stop flushes). The write-back holds the map's exclusive lock for
   /// about a second on a 1 km map (measured, docs/api.md), so a live server flushes rarely:

@@ -2,9 +2,14 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
 #include <numeric>
 
 #include "pipeline/error.hpp"
+#include "tests/mapstore/street_scene.hpp"
 
 namespace semmap {
 namespace {
@@ -34,6 +39,50 @@ TEST(FrameVoxels, PointsOfOneVoxelBecomeOneObservation) {
   v.posterior(p);
   EXPECT_NEAR(std::accumulate(p.begin(), p.end(), 0.0f), 1.0f, 0.01f);
   EXPECT_NEAR(p[3], 0.82f, 0.01f);
+}
+
+TEST(FrameVoxels, AggregatingAStreetScanMatchesTheDirectComputation) {
+  // The reference groups points by voxel with a map and sums each voxel's posteriors in point
+  // order: every observation (voxel, points, top-3 classes and probabilities) must be identical.
+  test::StreetParams p;
+  p.length_m = 4;
+  const test::StreetScene scene(p);
+  const auto f = scene.frame(2);
+  LabelledScan scan = f.scan;
+  scan.posterior(7, 3) = std::numeric_limits<float>::quiet_NaN();  // a point to skip
+  const VoxelGrid grid(0.1, 64.0);
+  const std::size_t k = static_cast<std::size_t>(scan.posterior.cols());
+  const Eigen::Isometry3d T_map_lidar = Eigen::Translation3d(3.0, -2.0, 0.5) * Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ());
+  const FrameVoxels got = aggregateScan(scan, T_map_lidar, grid, k, {0.5, 30.0, false});
+
+  std::map<std::uint64_t, std::vector<Eigen::Index>> by_voxel;  // points in index order
+  for (Eigen::Index i = 0; i < scan.points_lidar.rows(); ++i) {
+    const Eigen::Vector3d p_lidar = scan.points_lidar.row(i).head<3>().transpose().cast<double>();
+    if (p_lidar.squaredNorm() < 0.25 || p_lidar.squaredNorm() > 900 || !scan.posterior.row(i).allFinite()) continue;
+    VoxelIndex g;
+    if (grid.indexOf(T_map_lidar * p_lidar, &g)) by_voxel[VoxelGrid::pack(g)].push_back(i);
+  }
+  ASSERT_EQ(got.voxels.size(), by_voxel.size());
+  std::size_t v = 0, used = 0;
+  for (const auto& [code, points] : by_voxel) {
+    std::vector<float> mean(k, 0.0f);
+    for (Eigen::Index i : points)
+      for (std::size_t c = 0; c < k; ++c) mean[c] += scan.posterior(i, Eigen::Index(c));
+    for (float& m : mean) m /= float(points.size());
+    std::vector<std::size_t> order(k);
+    std::iota(order.begin(), order.end(), 0);
+    std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return mean[a] > mean[b]; });
+    const VoxelObservation& o = got.voxels[v++];
+    ASSERT_EQ(VoxelGrid::pack(o.index), code);
+    EXPECT_EQ(o.points, std::min<std::size_t>(points.size(), 255));
+    for (int t = 0; t < 3; ++t) {
+      EXPECT_EQ(o.cls[t], order[std::size_t(t)]);
+      EXPECT_EQ(o.prob[t], std::lround(std::clamp(mean[order[std::size_t(t)]], 0.0f, 1.0f) * 255.0f));
+    }
+    used += points.size();
+  }
+  EXPECT_EQ(got.points_used, used);
+  EXPECT_GT(got.voxels.size(), 1000u);
 }
 
 TEST(FrameVoxels, EncodeDecodeRoundTrips) {

@@ -135,6 +135,31 @@ TEST(SemanticMap, RoundTripThroughTheFileKeepsEveryVoxel) {
   EXPECT_EQ(map->info().class_voxel_counts, info_before.class_voxel_counts);
 }
 
+// MapOptions::sqlite_mmap_bytes changes how the writer reads the file, never what is stored.
+TEST(SemanticMap, MemoryMappedWriterStoresTheSameMap) {
+  test::StreetScene scene(shortStreet());
+  const Eigen::AlignedBox3d all(Eigen::Vector3d(-100, -100, -10), Eigen::Vector3d(100, 100, 20));
+  std::vector<std::vector<VoxelHit>> maps;
+  for (const std::size_t mmap_bytes : {std::size_t{0}, std::size_t{64} << 20}) {
+    const auto path = freshPath("mmap" + std::to_string(mmap_bytes));
+    MapOptions o = optionsAt(scene.params().origin);
+    o.sqlite_mmap_bytes = mmap_bytes;
+    {
+      auto map = SemanticMap::open(path, o);
+      ingest(*map, map->beginRun("street", "truth"), scene);
+    }
+    maps.push_back(SemanticMap::open(path, o)->box(boxQuery(all)));  // reopened: what the file holds
+  }
+  ASSERT_FALSE(maps[0].empty());
+  ASSERT_EQ(maps[0].size(), maps[1].size());
+  for (std::size_t i = 0; i < maps[0].size(); ++i) {
+    EXPECT_EQ(maps[0][i].enu, maps[1][i].enu);
+    EXPECT_EQ(maps[0][i].cls, maps[1][i].cls);
+    EXPECT_EQ(maps[0][i].observations, maps[1][i].observations);
+    EXPECT_EQ(maps[0][i].confidence, maps[1][i].confidence);
+  }
+}
+
 TEST(SemanticMap, NearestFindsTheClassAndReportsBothFrames) {
   test::StreetParams p = shortStreet();
   p.patch_error_rate = 0.0;

@@ -5,6 +5,8 @@
 #include <random>
 #include <set>
 
+#include "mapstore/georef.hpp"
+#include "tests/mapstore/street_scene.hpp"
 #include "tests/mapstore/voxel_frames.hpp"
 
 namespace semmap {
@@ -93,6 +95,65 @@ TEST(TileSnapshot, SharesUntouchedBlocksAndLeavesTheOldSnapshotAlone) {
   EXPECT_EQ(after->voxelCount(), 3u);
   EXPECT_NE(after->blocks()[0].get(), before->blocks()[0].get());  // touched: rebuilt
   EXPECT_EQ(after->blocks()[1].get(), before->blocks()[1].get());  // untouched: shared
+}
+
+/// Every field of two snapshots, block by block and record by record.
+void expectSameRecords(const TileSnapshot& a, const TileSnapshot& b, int frame) {
+  ASSERT_EQ(a.blocks().size(), b.blocks().size()) << "frame " << frame;
+  for (std::size_t i = 0; i < a.blocks().size(); ++i) {
+    const SnapshotBlock& x = *a.blocks()[i];
+    const SnapshotBlock& y = *b.blocks()[i];
+    ASSERT_EQ(x.code, y.code);
+    ASSERT_EQ(x.leaf_mask, y.leaf_mask);
+    ASSERT_EQ(x.x_begin, y.x_begin);
+    ASSERT_EQ(x.voxels.size(), y.voxels.size());
+    ASSERT_EQ(x.memoryBytes(), y.memoryBytes());
+    for (std::size_t k = 0; k < x.voxels.size(); ++k) {
+      const SnapshotVoxel &u = x.voxels[k], &v = y.voxels[k];
+      ASSERT_EQ(u.code(), v.code()) << "frame " << frame << " block " << i << " voxel " << k;
+      ASSERT_EQ(u.log_odds_milli, v.log_odds_milli);
+      ASSERT_EQ(u.best, v.best);
+      ASSERT_EQ(u.specific, v.specific);
+      ASSERT_EQ(u.belief, v.belief);
+    }
+  }
+  EXPECT_EQ(a.classCounts(), b.classCounts());
+  EXPECT_EQ(a.voxelCount(), b.voxelCount());
+  // (The snapshots' own memoryBytes() may differ: the vector of block pointers grows
+  // differently when patched than when built; each block's is compared above.)
+}
+
+TEST(TileSnapshot, PatchingAStreetFrameByFrameGivesTheRebuiltRecordsExactly) {
+  // Real scan geometry (dense walls and road, many voxels per block, re-observed every frame)
+  // with free space ray cast, so that frames also unlabel voxels: the patched snapshot must
+  // hold exactly the records a snapshot built from the whole tree holds.
+  test::StreetParams p;
+  p.length_m = 12;
+  p.step_m = 2;
+  p.beams = 16;
+  p.azimuth_step_deg = 1.0;
+  p.max_range_m = 20;
+  const test::StreetScene scene(p);
+  const VoxelGrid grid(0.1, 12.8);
+  const ClassSet& classes = ClassSet::defaultSet();
+  GeoFrame geo(p.origin);
+  Tile tile(1, {0, 0}, grid);
+  auto snap = TileSnapshot::fromTile(tile, classes);
+  for (std::size_t i = 0; i < scene.frames(); ++i) {
+    const auto f = scene.frame(i);
+    const FrameVoxels frame = aggregateScan(f.scan, geo.T_map_lidar(f.pose), grid, classes.numLeaves(), {0.5, 20.0, true});
+    std::vector<Tile::Change> changed;
+    tile.apply(frame, freeVoxels(frame, grid.resolution_m()), FusionParams{}, classes.numLeaves(), std::int64_t(i) + 1,
+               &changed);
+    std::vector<VoxelChange> changes;
+    for (const auto& c : changed) changes.push_back(TileSnapshot::changeOf(tile, c, classes));
+    snap = snap->patched(std::move(changes), classes);
+    expectSameRecords(*snap, *TileSnapshot::fromTile(tile, classes), int(i));
+  }
+  EXPECT_GT(snap->voxelCount(), 5000u);
+  std::size_t biggest = 0;
+  for (const auto& b : snap->blocks()) biggest = std::max(biggest, b->voxels.size());
+  EXPECT_GT(biggest, 500u);  // blocks are patched far more often than built
 }
 
 TEST(TileSnapshot, FindsVoxelsAndReportsTheirCellsInEnu) {

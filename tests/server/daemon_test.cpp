@@ -37,7 +37,7 @@ TEST(ApplyConfigFile, ReadsEverySection) {
   applyConfigFile(writeConfig(R"({
       "map": "m.db", "model": "x.smm", "source": "sim:street?frames=3", "listen": "127.0.0.1:9001",
       "map_create": {"origin": [51.7, -1.2, 100], "resolution_m": 0.2},
-      "map_options": {"memory_budget_mb": 64, "flush_every_frames": 200, "warm_up_s": 0},
+      "map_options": {"memory_budget_mb": 64, "flush_every_frames": 200, "warm_up_s": 0, "sqlite_mmap_mb": 256},
       "ingest": {"queue_capacity": 3, "workers": 2, "replay_speed": 0, "loop_source": true, "worker_nice": -5,
                  "worker_policy": "fifo", "worker_slice_ms": 0.3},
       "http": {"profile": "httplib-defaults", "threads": 32, "keep_alive_timeout_s": 1.5, "max_body_mb": 8,
@@ -52,6 +52,7 @@ TEST(ApplyConfigFile, ReadsEverySection) {
   EXPECT_DOUBLE_EQ(c.map_create.origin->lat_deg, 51.7);
   EXPECT_DOUBLE_EQ(c.map_create.resolution_m, 0.2);
   EXPECT_EQ(c.map.memory_budget_mb, 64u);
+  EXPECT_EQ(c.map.sqlite_mmap_mb, 256u);
   EXPECT_EQ(c.map.flush_every_frames, 200u);
   EXPECT_DOUBLE_EQ(c.map.warm_up_s, 0.0);
   EXPECT_EQ(c.ingest.queue_capacity, 3u);
