@@ -13,6 +13,7 @@
 # 1 km drive), SEMMAP_BENCH_LIVE_FRAMES (frames of that drive replayed live, A:B),
 # SEMMAP_BENCH_INGEST (extra keys of the config's "ingest" section, e.g. '"worker_nice": 5'),
 # SEMMAP_BENCH_HTTP (extra keys of the "http" section, e.g. '"max_active_requests": 1'),
+# SEMMAP_BENCH_MAP (keys of the "map_options" section, e.g. '"sqlite_mmap_mb": 1024'),
 # SEMMAP_BENCH_REPEAT (runs of every configuration, default 1; with more, a summary gives the
 # median and range of req/s and p99: on a shared 2-core VM one run says little about p99).
 # Measure on a quiet machine (`uptime`): the script prints the load it started with.
@@ -32,6 +33,10 @@ LIVE_FRAMES=${SEMMAP_BENCH_LIVE_FRAMES:-0:100}
 INGEST_EXTRA=${SEMMAP_BENCH_INGEST:-}
 # Extra "http" keys for the hardened runs, e.g. '"max_active_requests": 1'.
 HTTP_EXTRA=${SEMMAP_BENCH_HTTP:-}
+# "map_options" keys for every run, e.g. '"sqlite_mmap_mb": 1024'.
+MAP_EXTRA=${SEMMAP_BENCH_MAP:-}
+MAP_SECTION=""
+[ -n "$MAP_EXTRA" ] && MAP_SECTION=" \"map_options\": {$MAP_EXTRA},"
 MODEL=${SEMMAP_MODEL:-models/default.smm}
 SEMMAP="$BUILD/server/semmap"
 SEMMAPD="$BUILD/server/semmapd"
@@ -87,10 +92,10 @@ start_daemon() {  # $1 = profile, $2 = "live" or "read-only"
   for f in "$OUT"/1km.db*; do cp "$f" "${f/1km.db/run.db}"; done
   sync  # the copy's write-back must not land in the measurement
   cat > "$OUT/$profile.json" <<JSON
-{"http": {"profile": "$profile"${HTTP_EXTRA:+, $HTTP_EXTRA}},
+{"http": {"profile": "$profile"${HTTP_EXTRA:+, $HTTP_EXTRA}},$MAP_SECTION
  "ingest": {"replay_speed": 1, "loop_source": true, "queue_capacity": 8, "workers": 1${INGEST_EXTRA:+, $INGEST_EXTRA}}}
 JSON
-  # (map_options stay at the daemon's defaults: the numbers are what a user gets.)
+  # (map_options stay at the daemon's defaults unless SEMMAP_BENCH_MAP sets some.)
   local args=(--map "$OUT/run.db" --config "$OUT/$profile.json" --listen 127.0.0.1:0)
   [ "$mode" = live ] && args+=(--model "$MODEL" --source "$OUT/live-raw.semlog")
   "$SEMMAPD" "${args[@]}" 2> "$OUT/semmapd-$profile.log" &
