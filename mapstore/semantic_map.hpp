@@ -44,10 +44,11 @@ struct MapOptions {
   /// such as `semmap query` set it so that a typo does not create a map at the origin.
   bool create_if_missing = true;
   /// > 0: the map writer reads the SQLite file through a memory map of up to this many bytes.
-  /// Fusing a frame then costs ~13 ms less CPU on a 1 km street (43 → 30 ms, mostly SQLite
-  /// re-reading each touched tile's stored tree), but the mapped pages — the kernel's page cache
-  /// of the map file, clean and reclaimable — count in the process's RSS: +107 MB on the 1 km
-  /// map (heap and anonymous memory unchanged). 0 (default): plain reads.
+  /// Fusing a frame then costs ~6 ms less CPU on a busy 1 km street (36 → 30.5 ms in
+  /// BM_WriterFrameOnKilometre: SQLite re-reads each touched tile's stored tree), but the mapped
+  /// pages — the kernel's page cache of the map file, clean and reclaimable — count in the
+  /// process's RSS: +107 MB on the 1 km map (heap and anonymous memory unchanged). 0 (default):
+  /// plain reads.
   std::size_t sqlite_mmap_bytes = 0;
 
   /// Names the offending field in *why when invalid.

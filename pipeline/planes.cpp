@@ -223,7 +223,6 @@ class CellGrid {
   const std::vector<Cell>& cells() const { return cells_; }
   std::int32_t cellOfPoint(std::size_t row) const { return cell_of_point_[row]; }
 
-
   /// Calls f(neighbour index) for each existing cell of the 26-neighbourhood of cell i, in
   /// (dx, dy, dz) order; with `forward_only`, only for the 13 neighbours with a larger key (each
   /// pair visited once). Cells are sorted by key, z last: the three cells (x+dx, y+dy, z−1..z+1)

@@ -251,9 +251,8 @@ json scoreComparison(const std::vector<Frame>& frames, const std::vector<Eigen::
   return list;
 }
 
-calib::EdgeAlignmentOptions::Deskew deskewMode(const std::optional<std::string>& text) {
+calib::EdgeAlignmentOptions::Deskew deskewMode(const std::string& m) {
   using Deskew = calib::EdgeAlignmentOptions::Deskew;
-  const std::string m = text.value_or("poses");
   if (m == "poses") return Deskew::kPoses;
   if (m == "scan") return Deskew::kScan;
   if (m == "auto") return Deskew::kAuto;
@@ -322,11 +321,13 @@ int runDriftCheck(const cli::ArgParser& args) {
   if (frames.empty()) throw Error(ErrorKind::kUnsupported, path, "the drift check needs frames with both an image and a scan");
 
   calib::DriftRefineOptions options;
-  options.scoring.deskew = deskewMode(args.maybe("--deskew"));
+  const std::string deskew = args.maybe("--deskew").value_or("poses");
+  options.scoring.deskew = deskewMode(deskew);
+  // One plan for the refinement, the official-vs-perturbed scores and the report.
   const calib::SweepPlan sweeps = calib::planDeskew(frames, options.scoring, /*examine_scans=*/true);
   const auto start = perturbAll(official, rpy, xyz);
   const auto t0 = std::chrono::steady_clock::now();
-  const calib::DriftRefineResult refined = calib::refineExtrinsic(frames, start, options);
+  const calib::DriftRefineResult refined = calib::refineExtrinsic(frames, start, options, sweeps.used);
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::vector<Eigen::Isometry3d> final_T;
   for (const auto& T : start) final_T.push_back(refined.correction * T);
@@ -352,7 +353,7 @@ int runDriftCheck(const cli::ArgParser& args) {
     j["official_score"] = official_score;
     j["perturbed_scores"] = comparison;
     j["official_is_best"] = official_best;
-    j["deskew"] = sweepJson(frames, sweeps, args.maybe("--deskew").value_or("poses"));
+    j["deskew"] = sweepJson(frames, sweeps, deskew);
     j["evaluations"] = refined.evaluations;
     j["hops"] = refined.hops;
     j["seconds"] = seconds;
@@ -367,7 +368,7 @@ int runDriftCheck(const cli::ArgParser& args) {
   std::printf("drift check on %zu frames of %s\n", frames.size(), path.c_str());
   std::printf("edge-alignment score of the frames' own extrinsic: %.5f (%s every perturbed one tried)\n", official_score,
               official_best ? "above" : "NOT above");
-  printSweepSummary(sweeps, args.maybe("--deskew").value_or("poses"));
+  printSweepSummary(sweeps, deskew);
   std::printf("start: %.3f deg, %.1f mm from it (score %.5f)\n", start_err.rotation_deg, 1e3 * start_err.translation_m,
               refined.initial_score);
   std::printf("refined: %.3f deg, %.1f mm from it (score %.5f), %d evaluations in %.1f s\n", final_err.rotation_deg,
@@ -389,8 +390,9 @@ int runCalibrate(const std::vector<std::string>& argv) {
                                           "and x, y, z [m] about / along the lidar's axes")
       .option("--frames", "A:B", "0-based half-open range of frames to use (default: all)")
       .option("--deskew", "MODE", "with --check: undo the sweep skew of moving scans with the poses' velocity "
-              "(poses, default), the velocity each scan shows at its seam (scan), poses unless the seams show the "
-              "scans are motion-compensated already (auto), or not at all (off)")
+              "(poses, default), the velocity each scan shows at its seam (scan), nothing when the seams show the "
+              "scans are motion-compensated already and else the seam's or the poses' velocity (auto), or not at "
+              "all (off)")
       .flag("--json", "print the result as JSON");
   addSourceFlags(args);
   args.epilog(

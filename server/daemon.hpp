@@ -80,7 +80,7 @@ struct MapCreateConfig {
 struct MapRuntimeConfig {
   std::size_t memory_budget_mb = 512;  // LRU budget of loaded tiles
   /// The map writer reads the file through a memory map of up to this size (MapOptions::
-  /// sqlite_mmap_bytes): ~13 ms less CPU per fused frame on a busy street, for RSS that counts
+  /// sqlite_mmap_bytes): ~6 ms less CPU per fused frame on a busy street, for RSS that counts
   /// the mapped page cache. 0 = off (default).
   std::size_t sqlite_mmap_mb = 0;
   /// Tiles are written back every this many fused frames (frames themselves are committed one

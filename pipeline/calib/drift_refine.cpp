@@ -251,11 +251,12 @@ bool hop(const PreparedFrames& prepared, const DriftRefineOptions& o, Eigen::Iso
 }  // namespace
 
 DriftRefineResult refineExtrinsic(const std::vector<Frame>& frames, const std::vector<Eigen::Isometry3d>& T_start,
-                                  const DriftRefineOptions& options) {
+                                  const DriftRefineOptions& options,
+                                  const std::vector<std::optional<SweepMotion>>& given_motion) {
   assert(options.isValid());
   assert(frames.size() == T_start.size());
   DriftRefineResult result;
-  const auto motion = planDeskew(frames, options.scoring).used;
+  const auto motion = !given_motion.empty() ? given_motion : planDeskew(frames, options.scoring).used;
   const PreparedFrames at_start = prepareEdgeFrames(frames, T_start, options.scoring, motion);
   assert(!at_start.frames.empty());
   result.initial_score = correctedScore(at_start, Eigen::Isometry3d::Identity());

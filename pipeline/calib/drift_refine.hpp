@@ -84,9 +84,12 @@ struct DriftRefineResult {
 /// Refines the extrinsic of frames taken with one rig. `T_start` holds one start per frame —
 /// usually all equal; datasets whose frames carry their own calibrations (KITTI object) keep
 /// them, and one common correction is sought. Frames without an image or scan are skipped.
+/// Scans are de-skewed with `motion` when given (one entry per frame, e.g. a SweepPlan's `used`
+/// that the caller also reports), else as planDeskew(frames, options.scoring).used.
 /// Preconditions: T_start.size() == frames.size(); at least one usable frame.
 DriftRefineResult refineExtrinsic(const std::vector<Frame>& frames, const std::vector<Eigen::Isometry3d>& T_start,
-                                  const DriftRefineOptions& options = {});
+                                  const DriftRefineOptions& options = {},
+                                  const std::vector<std::optional<SweepMotion>>& motion = {});
 
 /// The same with one start for every frame.
 DriftRefineResult refineExtrinsic(const std::vector<Frame>& frames, const Eigen::Isometry3d& T_start,

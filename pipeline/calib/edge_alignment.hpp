@@ -87,7 +87,7 @@ struct EdgeAlignmentOptions {
   ///  kOff.
   /// KITTI's scans are compensated by the provider; kPoses then adds an azimuth-dependent shift of
   /// about ±1 cm at the image's edges (2.4 m/s), which moves the weakly constrained forward optimum
-  /// by ~2 cm (docs/calibration.md, "Drift check" gives both sets of numbers).
+  /// by ~2 cm (docs/calibration.md, "Sweep skew" gives both sets of numbers).
   enum class Deskew { kOff, kPoses, kScan, kAuto };
   Deskew deskew = Deskew::kPoses;
   double max_pose_gap_s = 0.5;
