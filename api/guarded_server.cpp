@@ -356,6 +356,8 @@ bool ConnectionOptions::isValid(std::string* why) const {
   if (!(std::isfinite(max_requests_per_s) && max_requests_per_s >= 0 && max_requests_per_s <= 1e7))
     return fail("max_requests_per_s must be 0..1e7");
   if (request_burst == 0 || request_burst > 1'000'000) return fail("request_burst must be 1..1000000");
+  if (!(std::isfinite(request_tick_ms) && request_tick_ms >= 0 && request_tick_ms <= 100))
+    return fail("request_tick_ms must be 0..100");
   return true;
 }
 
@@ -369,7 +371,9 @@ GuardedServer::GuardedServer(ConnectionOptions options, RejectionObserver on_rej
   if (options_.max_active_requests > 0)
     admission_ = std::make_unique<std::counting_semaphore<>>(static_cast<std::ptrdiff_t>(options_.max_active_requests));
   if (options_.max_requests_per_s > 0)
-    pacer_ = std::make_unique<RequestPacer>(options_.max_requests_per_s, options_.request_burst);
+    pacer_ = std::make_unique<RequestPacer>(
+        options_.max_requests_per_s, options_.request_burst,
+        std::chrono::nanoseconds(std::llround(options_.request_tick_ms * 1e6)));
   set_socket_options([](socket_t sock) {
     int yes = 1;
     ::setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);

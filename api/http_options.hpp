@@ -33,6 +33,11 @@ struct ConnectionOptions {
   double max_requests_per_s = 0;
   /// Requests allowed back to back before the cap spaces them (≥ 1).
   std::size_t request_burst = 32;
+  /// With the cap, requests waiting for their slot wake on a grid of this period (ms; 0 =
+  /// each at its own slot): those due within one tick wake together, which saves a timer
+  /// interrupt and an exit from idle per request (RequestPacer). Costs each waiting request
+  /// up to one tick of latency.
+  double request_tick_ms = 0;
   int listen_backlog = 1024;
   bool tcp_nodelay = true;
 

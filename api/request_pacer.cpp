@@ -7,9 +7,10 @@
 
 namespace semmap::api {
 
-RequestPacer::RequestPacer(double rate_per_s, std::size_t burst)
+RequestPacer::RequestPacer(double rate_per_s, std::size_t burst, std::chrono::nanoseconds tick)
     : interval_ns_(std::max<std::int64_t>(1, std::llround(1e9 / rate_per_s))),
       tolerance_ns_(static_cast<std::int64_t>(std::max<std::size_t>(burst, 1) - 1) * interval_ns_),
+      tick_ns_(std::max<std::int64_t>(0, tick.count())),
       tat_ns_(std::numeric_limits<std::int64_t>::min() / 2) {}
 
 RequestPacer::Clock::time_point RequestPacer::reserve(Clock::time_point now) {
@@ -24,10 +25,19 @@ RequestPacer::Clock::time_point RequestPacer::reserve(Clock::time_point now) {
   return Clock::time_point(std::chrono::duration_cast<Clock::duration>(std::chrono::nanoseconds(start)));
 }
 
+RequestPacer::Clock::time_point RequestPacer::wakeTime(Clock::time_point slot) const {
+  if (tick_ns_ <= 0) return slot;
+  const std::int64_t t = std::chrono::duration_cast<std::chrono::nanoseconds>(slot.time_since_epoch()).count();
+  const std::int64_t r = t % tick_ns_;
+  const std::int64_t up = r == 0 ? t : t + (r > 0 ? tick_ns_ - r : -r);
+  return Clock::time_point(std::chrono::duration_cast<Clock::duration>(std::chrono::nanoseconds(up)));
+}
+
 RequestPacer::Clock::duration RequestPacer::wait(const std::atomic<bool>* stop) {
   const auto now = Clock::now();
-  const auto slot = reserve(now);
-  if (slot <= now) return Clock::duration::zero();
+  const auto reserved = reserve(now);
+  if (reserved <= now) return Clock::duration::zero();
+  const auto slot = wakeTime(reserved);
   constexpr auto kStopCheck = std::chrono::milliseconds(20);
   for (auto t = now; t < slot && !(stop && stop->load()); t = Clock::now())
     std::this_thread::sleep_until(std::min(slot, t + kStopCheck));

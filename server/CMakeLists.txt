@@ -32,7 +32,7 @@ target_sources(semmap PRIVATE
 target_link_libraries(semmap PRIVATE semmap::mapstore semmap::drivers)
 
 # server: serve (semmapd)
-add_library(semmap_daemon STATIC daemon.cpp)
+add_library(semmap_daemon STATIC daemon.cpp thread_sched.cpp)
 target_link_libraries(semmap_daemon
   PUBLIC semmap_cli_core semmap::api semmap::mapstore semmap::pipeline
   PRIVATE semmap::drivers PkgConfig::GEOGRAPHICLIB nlohmann_json::nlohmann_json Threads::Threads semmap_warnings)

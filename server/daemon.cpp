@@ -3,7 +3,6 @@
 #include <GeographicLib/LocalCartesian.hpp>
 #include <pthread.h>
 #include <sys/resource.h>
-#include <sys/syscall.h>
 #include <unistd.h>
 #include <signal.h>
 
@@ -32,6 +31,7 @@
 #include "pipeline/labeller_options.hpp"
 #include "pipeline/model.hpp"
 #include "server/cli.hpp"
+#include "server/thread_sched.hpp"
 #include "server/version.hpp"
 
 namespace semmap::daemon {
@@ -44,30 +44,6 @@ double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>
 
 /// Names the calling thread (≤ 15 characters) for top -H, perf and gdb.
 void nameThisThread(const char* name) { pthread_setname_np(pthread_self(), name); }
-
-/// Linux's sched_setattr(2) argument (glibc 2.36 has no wrapper).
-struct SchedAttr {
-  std::uint32_t size, sched_policy;
-  std::uint64_t sched_flags;
-  std::int32_t sched_nice;
-  std::uint32_t sched_priority;
-  std::uint64_t sched_runtime, sched_deadline, sched_period;
-  std::uint32_t sched_util_min, sched_util_max;
-};
-
-/// Asks the fair scheduler (EEVDF, Linux ≥ 6.12) for time slices of `slice_ms` for the calling
-/// thread, keeping its policy and nice value. Returns false when the kernel refuses.
-bool setThisThreadSlice(double slice_ms) {
-  if (slice_ms <= 0) return true;
-  SchedAttr attr{};
-  attr.size = sizeof attr;
-  attr.sched_policy = SCHED_OTHER;
-  errno = 0;
-  const int nice = getpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()));
-  attr.sched_nice = errno == 0 ? nice : 0;
-  attr.sched_runtime = static_cast<std::uint64_t>(slice_ms * 1e6);
-  return ::syscall(SYS_sched_setattr, ::gettid(), &attr, 0) == 0;
-}
 
 // ---------------------------------------------------------------------------------------------
 // Configuration file
@@ -173,8 +149,8 @@ void readIngest(Section s, IngestConfig& c) {
   s.readNumber("worker_slice_ms", c.worker_slice_ms, 0.0, 100.0);
   if (c.worker_slice_ms > 0 && c.worker_slice_ms < 0.1) badConfig(s.path("worker_slice_ms"), "must be 0 or 0.1..100");
   s.readString("worker_policy", c.worker_policy);
-  if (c.worker_policy != "nice" && c.worker_policy != "fifo")
-    badConfig(s.path("worker_policy"), "must be \"nice\" or \"fifo\"");
+  if (c.worker_policy != "nice" && c.worker_policy != "fifo" && c.worker_policy != "idle")
+    badConfig(s.path("worker_policy"), "must be \"nice\", \"fifo\" or \"idle\"");
   s.readNumber("replay_speed", c.replay_speed, 0.0, 1000.0);
   s.readNumber("status_history", c.status_history, 1, 10'000'000);
   s.readBool("loop_source", c.loop_source);
@@ -200,6 +176,7 @@ void readHttp(Section s, api::ApiOptions& h) {
   s.readNumber("max_active_requests", c.max_active_requests, 0, 4096);
   s.readNumber("max_requests_per_s", c.max_requests_per_s, 0, 1e7);
   s.readNumber("request_burst", c.request_burst, 1, 1e6);
+  s.readNumber("request_tick_ms", c.request_tick_ms, 0, 100);
   s.readNumber("listen_backlog", c.listen_backlog, 1, 65535);
   s.readNumber("keep_alive_max_requests", c.max_requests_per_connection, 1, 1e12);
   s.readSecondsAsMs("keep_alive_timeout_s", c.keep_alive_timeout_ms, 0.001, 3600);
@@ -529,6 +506,7 @@ class Ingest final : public api::FrameSink {
   /// Scheduling of this labelling thread (IngestConfig::worker_policy); threads the Labeller
   /// starts inherit it.
   void applyWorkerPolicy() {
+    if (config_.worker_policy == "idle" && applyIdle("labelling")) return;
     if (config_.worker_policy == "fifo") {
       sched_param param{};
       param.sched_priority = 1;
@@ -541,6 +519,13 @@ class Ingest final : public api::FrameSink {
       log_("cannot set the labelling thread's nice value to " + std::to_string(config_.worker_nice) +
            " (a negative one needs CAP_SYS_NICE); continuing at normal priority");
     applySlice("labelling");
+  }
+
+  /// worker_policy "idle" for the calling pipeline thread; false (logged) if refused.
+  bool applyIdle(const char* what) {
+    if (setThisThreadIdle()) return true;
+    log_(std::string("cannot run the ") + what + " thread SCHED_IDLE; using the normal scheduler");
+    return false;
   }
 
   /// IngestConfig::worker_slice_ms for the calling pipeline thread.
@@ -583,7 +568,7 @@ class Ingest final : public api::FrameSink {
   }
 
   void writeLoop() {
-    applySlice("map writer");
+    if (config_.worker_policy != "idle" || !applyIdle("map writer")) applySlice("map writer");
     while (auto job = labelled_.pop()) {
       const auto t0 = Clock::now();
       try {
@@ -857,7 +842,9 @@ struct Daemon::Impl {
     std::thread feeder;
     if (source && ingest) feeder = std::thread([this] {
       nameThisThread("semmap-feed");
-      if (!setThisThreadSlice(config.ingest.worker_slice_ms))
+      if (config.ingest.worker_policy == "idle" && !setThisThreadIdle())
+        log("cannot run the feeder thread SCHED_IDLE; using the normal scheduler");
+      if (config.ingest.worker_policy != "idle" && !setThisThreadSlice(config.ingest.worker_slice_ms))
         log("cannot set the feeder thread's time slice (needs Linux 6.12 or later); using the default");
       feedSource();
     });

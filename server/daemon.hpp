@@ -55,7 +55,14 @@ struct IngestConfig {
   /// with a log line): labelling then owns the core it runs on and can no longer be starved by
   /// a flood of queries, while queries keep every other core and never wait behind it. With
   /// labeller_threads = 1 that keeps ingest at its rate and queries fast on a 2-core machine
-  /// (bench/http/run.sh, README "Measured").
+  /// (bench/http/run.sh, README "Measured"). "idle": the labelling threads, the map writer
+  /// and the source feeder run SCHED_IDLE (no privilege needed): queries always come first —
+  /// a query thread that wakes preempts pipeline work at once instead of waiting up to a
+  /// scheduler tick (4 ms at HZ=250) — and the pipeline runs on the CPU time queries leave.
+  /// For a server that must keep a query latency *and* map: with http.max_requests_per_s
+  /// below what the cores serve, the pipeline still gets its CPU (docs/api.md); without a cap
+  /// a query flood starves it (frames are dropped and counted). worker_nice and
+  /// worker_slice_ms do not apply then.
   std::string worker_policy = "nice";
   /// Replay speed of --source relative to its recorded stamps: 1 = real time (a live sensor),
   /// 2 = twice as fast, 0 = as fast as the pipeline takes frames (no frame is dropped: the

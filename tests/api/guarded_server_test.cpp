@@ -320,21 +320,25 @@ TEST(GuardedServer, AdmitsAtMostMaxActiveRequestsAtOnce) {
 }
 
 TEST(GuardedServer, CapsTheRequestRate) {
-  // 60 requests over 3 clients at 200/s with a burst of 5: at least 55 intervals (275 ms).
-  ConnectionOptions capped = fastOptions();
-  capped.max_requests_per_s = 200;
-  capped.request_burst = 5;
-  Running s(capped);
-  const auto start = std::chrono::steady_clock::now();
-  std::vector<std::thread> clients;
-  std::atomic<int> ok{0};
-  for (int c = 0; c < 3; ++c)
-    clients.emplace_back([&] {
-      for (int i = 0; i < 20; ++i) ok += simpleGet(s.port(), "/ok") == 200 ? 1 : 0;
-    });
-  for (auto& t : clients) t.join();
-  EXPECT_EQ(ok.load(), 60);
-  EXPECT_GE(std::chrono::steady_clock::now() - start, 275ms);
+  // 60 requests over 3 clients at 200/s with a burst of 5: at least 55 intervals (275 ms),
+  // waking at each slot or on a 5 ms grid.
+  for (const double tick_ms : {0.0, 5.0}) {
+    ConnectionOptions capped = fastOptions();
+    capped.max_requests_per_s = 200;
+    capped.request_burst = 5;
+    capped.request_tick_ms = tick_ms;
+    Running s(capped);
+    const auto start = std::chrono::steady_clock::now();
+    std::vector<std::thread> clients;
+    std::atomic<int> ok{0};
+    for (int c = 0; c < 3; ++c)
+      clients.emplace_back([&] {
+        for (int i = 0; i < 20; ++i) ok += simpleGet(s.port(), "/ok") == 200 ? 1 : 0;
+      });
+    for (auto& t : clients) t.join();
+    EXPECT_EQ(ok.load(), 60) << tick_ms;
+    EXPECT_GE(std::chrono::steady_clock::now() - start, 275ms) << tick_ms;
+  }
   for (const double bad_rate : {-1.0, std::nan(""), 2e7}) {
     ConnectionOptions bad = fastOptions();
     bad.max_requests_per_s = bad_rate;
@@ -343,6 +347,11 @@ TEST(GuardedServer, CapsTheRequestRate) {
   ConnectionOptions no_burst = fastOptions();
   no_burst.request_burst = 0;
   EXPECT_FALSE(no_burst.isValid());
+  for (const double bad_tick : {-1.0, std::nan(""), 101.0}) {
+    ConnectionOptions bad = fastOptions();
+    bad.request_tick_ms = bad_tick;
+    EXPECT_FALSE(bad.isValid()) << bad_tick;
+  }
 }
 
 }  // namespace

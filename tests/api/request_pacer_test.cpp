@@ -51,6 +51,35 @@ TEST(RequestPacer, ThreadsTogetherKeepToTheRate) {
   EXPECT_GE(Clock::now() - start, 159 * 500us);
 }
 
+TEST(RequestPacer, WithATickWakeUpsAreRoundedUpToTheGrid) {
+  RequestPacer untimed(1000.0, 1);
+  const Clock::time_point at(Clock::duration(std::chrono::nanoseconds(5'300'000)));  // 5.3 ms
+  EXPECT_EQ(untimed.wakeTime(at), at);
+  RequestPacer ticked(1000.0, 1, 2ms);
+  EXPECT_EQ(ticked.wakeTime(at), Clock::time_point(6ms));
+  EXPECT_EQ(ticked.wakeTime(Clock::time_point(6ms)), Clock::time_point(6ms));  // on the grid already
+  EXPECT_EQ(ticked.wakeTime(Clock::time_point(6ms + 1ns)), Clock::time_point(8ms));
+  // The schedule itself is the rate's, not the grid's: slots stay 1 ms apart.
+  const Clock::time_point t0(100ms);
+  EXPECT_EQ(ticked.reserve(t0), t0);
+  EXPECT_EQ(ticked.reserve(t0), t0 + 1ms);
+  EXPECT_EQ(ticked.reserve(t0), t0 + 2ms);
+}
+
+TEST(RequestPacer, TickedThreadsKeepToTheRate) {
+  // As ThreadsTogetherKeepToTheRate, with a 1 ms grid: waking on the grid never lets a
+  // request start before its slot, so the rate still holds.
+  RequestPacer pacer(2000.0, 1, 1ms);
+  const auto start = Clock::now();
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t)
+    threads.emplace_back([&] {
+      for (int i = 0; i < 40; ++i) pacer.wait();
+    });
+  for (auto& t : threads) t.join();
+  EXPECT_GE(Clock::now() - start, 159 * 500us);
+}
+
 TEST(RequestPacer, AWaitEndsWhenStopTurnsTrue) {
   RequestPacer pacer(1.0, 1);  // one a second
   EXPECT_EQ(pacer.wait(), Clock::duration::zero());

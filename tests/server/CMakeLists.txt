@@ -21,6 +21,7 @@ target_sources(semmap_server_tests PRIVATE
 target_sources(semmap_server_tests PRIVATE
   daemon_test.cpp
   semmapd_e2e_test.cpp
+  thread_sched_test.cpp
 )
 target_link_libraries(semmap_server_tests PRIVATE semmap_daemon semmap::api opencv_imgcodecs)
 add_dependencies(semmap_server_tests semmapd)

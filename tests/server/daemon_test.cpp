@@ -41,7 +41,8 @@ TEST(ApplyConfigFile, ReadsEverySection) {
       "ingest": {"queue_capacity": 3, "workers": 2, "replay_speed": 0, "loop_source": true, "worker_nice": -5,
                  "worker_policy": "fifo", "worker_slice_ms": 0.3},
       "http": {"profile": "httplib-defaults", "threads": 32, "keep_alive_timeout_s": 1.5, "max_body_mb": 8,
-               "cors_origins": ["https://ui.example"], "max_requests_per_s": 11000, "request_burst": 8},
+               "cors_origins": ["https://ui.example"], "max_requests_per_s": 11000, "request_burst": 8,
+               "request_tick_ms": 1},
       "auth": {"write_token": "w", "reads_open": false, "read_token": "r"},
       "limits": {"max_k": 10, "max_box_extent_m": 500}
     })"),
@@ -62,6 +63,7 @@ TEST(ApplyConfigFile, ReadsEverySection) {
   EXPECT_DOUBLE_EQ(c.ingest.worker_slice_ms, 0.3);
   EXPECT_DOUBLE_EQ(c.http.connection.max_requests_per_s, 11000);
   EXPECT_EQ(c.http.connection.request_burst, 8u);
+  EXPECT_DOUBLE_EQ(c.http.connection.request_tick_ms, 1.0);
   EXPECT_EQ(c.ingest.worker_policy, "fifo");
   EXPECT_EQ(c.http.profile, api::HttpProfile::kHttplibDefaults);
   EXPECT_EQ(c.http.connection.threads, 32u);
@@ -82,11 +84,13 @@ TEST(ApplyConfigFile, NamesUnknownKeysWrongTypesAndBadValues) {
   expectConfigError(R"({"map_create": {"origin": [95, 0, 0]}})", "map_create.origin");
   expectConfigError(R"({"http": {"profile": "fast"}})", "http.profile");
   expectConfigError(R"({"ingest": {"worker_policy": "realtime"}})", "ingest.worker_policy");
+  expectConfigError(R"({"ingest": {"worker_policy": "IDLE"}})", "ingest.worker_policy");
   expectConfigError(R"({"ingest": {"worker_nice": -21}})", "ingest.worker_nice");
   expectConfigError(R"({"ingest": {"worker_slice_ms": 0.05}})", "ingest.worker_slice_ms");
   expectConfigError(R"({"ingest": {"worker_slice_ms": 200}})", "ingest.worker_slice_ms");
   expectConfigError(R"({"http": {"max_requests_per_s": -1}})", "http.max_requests_per_s");
   expectConfigError(R"({"http": {"request_burst": 0}})", "http.request_burst");
+  expectConfigError(R"({"http": {"request_tick_ms": -1}})", "http.request_tick_ms");
   expectConfigError(R"({"http": {"cors_origins": "https://ui.example"}})", "http.cors_origins");
   expectConfigError(R"({"listen": "localhost"})", "listen");
   expectConfigError(R"({"mapp": "x.db"})", "mapp");

@@ -14,6 +14,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <regex>
@@ -256,6 +257,50 @@ TEST(SemmapdE2E, MapsLiveAnswersQueriesAndKeepsEveryAcknowledgedFrameAcrossSigte
     EXPECT_TRUE(found) << "acknowledged frame " << a.origin << " @" << a.stamp_ns << " missing after SIGTERM";
   }
   EXPECT_EQ(map->integrityCheck(), "ok");
+}
+
+TEST(SemmapdE2E, IdlePolicyRunsThePipelineThreadsSchedIdleAndStillMaps) {
+  const std::string binary = daemonBinary();
+  if (binary.empty() || !std::filesystem::exists(binary)) GTEST_SKIP() << "semmapd not built ($SEMMAP_BUILD_DIR)";
+  const auto model = modelPath();
+  if (!model) GTEST_SKIP() << "no model: set $SEMMAP_TEST_MODEL or ship models/default.smm";
+  const std::string dir = test::tempDir("semmapd-idle");
+  std::ofstream(dir + "/config.json") << R"({"ingest": {"replay_speed": 0, "loop_source": true, "worker_policy": "idle"},
+                                             "http": {"threads": 4, "max_requests_per_s": 2000, "request_tick_ms": 1}})";
+  Daemon daemon({binary, "--map", dir + "/idle.db", "--model", *model, "--source", kSource, "--config",
+                 dir + "/config.json", "--listen", "127.0.0.1:0"},
+                dir + "/semmapd.log");
+  const int port = daemon.waitForPort(60s);
+  ASSERT_GT(port, 0) << daemon.log();
+  httplib::Client http("127.0.0.1", port);
+  http.set_read_timeout(10, 0);
+  int frames = 0;
+  for (const auto until = Clock::now() + 90s; Clock::now() < until && frames < 2; std::this_thread::sleep_for(100ms)) {
+    auto map = http.Get("/v1/map");
+    ASSERT_TRUE(map) << daemon.log();
+    frames = json::parse(map->body)["frames"].get<int>();
+  }
+  EXPECT_GE(frames, 2) << "SCHED_IDLE pipeline threads mapped nothing on an idle machine\n" << daemon.log();
+  // /proc/PID/task/TID/stat field 41 is the policy; SCHED_IDLE is 5, SCHED_OTHER 0.
+  std::map<std::string, int> policy;
+  for (const auto& task : std::filesystem::directory_iterator("/proc/" + std::to_string(daemon.pid()) + "/task")) {
+    std::string comm = readFile(task.path().string() + "/comm");
+    comm.erase(comm.find_last_not_of('\n') + 1);
+    const std::string stat = readFile(task.path().string() + "/stat");
+    std::istringstream fields(stat.substr(stat.rfind(')') + 2));  // after "pid (comm) "
+    std::string field;
+    for (int i = 3; i <= 41 && fields >> field; ++i) {}
+    policy[comm] = std::stoi(field);
+  }
+  for (const char* pipeline : {"semmap-label", "semmap-write", "semmap-feed"}) {
+    ASSERT_TRUE(policy.count(pipeline)) << pipeline << " not running";
+    EXPECT_EQ(policy[pipeline], 5) << pipeline;
+  }
+  for (const char* other : {"semmap-http", "semmap-accept"}) {
+    ASSERT_TRUE(policy.count(other)) << other << " not running";
+    EXPECT_EQ(policy[other], 0) << other;
+  }
+  EXPECT_EQ(daemon.terminate(120s), 0) << daemon.log();
 }
 
 TEST(SemmapdE2E, RefusesABadConfigurationBeforeServing) {
