@@ -24,8 +24,13 @@ OUT=${SEMMAP_BENCH_OUT:-${TMPDIR:-/tmp}/semmap-bench-http}
 DURATION=${SEMMAP_BENCH_DURATION:-20}
 CONNECTIONS=${SEMMAP_BENCH_CONNECTIONS:-"16 64"}
 # profile:mode pairs; mode "live" replays the drive at 10 Hz, "read-only" serves the map alone
-# (to tell the HTTP layer's cost from the cost of fusing frames while serving).
-RUNS=${SEMMAP_BENCH_RUNS:-"httplib-defaults:live hardened:live hardened:read-only"}
+# (to tell the HTTP layer's cost from the cost of fusing frames while serving). Profiles:
+# "httplib-defaults" (cpp-httplib as it ships), "hardened" (semmap's server, default config),
+# "robot" (hardened plus the configuration docs/api.md recommends for a 2-core robot that maps
+# and serves: ROBOT_HTTP and ROBOT_INGEST below).
+RUNS=${SEMMAP_BENCH_RUNS:-"httplib-defaults:live hardened:live robot:live hardened:read-only"}
+ROBOT_HTTP='"max_requests_per_s": 11000, "request_tick_ms": 1'
+ROBOT_INGEST='"labeller_threads": 1, "worker_policy": "idle"'
 REPEAT=${SEMMAP_BENCH_REPEAT:-1}
 DRIVE=${SEMMAP_BENCH_DRIVE:-"sim:street?frames=250&length_m=1000&seed=7"}
 LIVE_FRAMES=${SEMMAP_BENCH_LIVE_FRAMES:-0:100}
@@ -87,13 +92,18 @@ stop_daemon() {
 trap stop_daemon EXIT
 
 start_daemon() {  # $1 = profile, $2 = "live" or "read-only"
-  local profile=$1 mode=$2
+  local profile=$1 mode=$2 http_profile=$1 http_extra=$HTTP_EXTRA ingest_extra=$INGEST_EXTRA
+  if [ "$profile" = robot ]; then
+    http_profile=hardened
+    http_extra="$ROBOT_HTTP${HTTP_EXTRA:+, $HTTP_EXTRA}"
+    ingest_extra="$ROBOT_INGEST${INGEST_EXTRA:+, $INGEST_EXTRA}"
+  fi
   rm -f "$OUT"/run.db*
   for f in "$OUT"/1km.db*; do cp "$f" "${f/1km.db/run.db}"; done
   sync  # the copy's write-back must not land in the measurement
   cat > "$OUT/$profile.json" <<JSON
-{"http": {"profile": "$profile"${HTTP_EXTRA:+, $HTTP_EXTRA}},$MAP_SECTION
- "ingest": {"replay_speed": 1, "loop_source": true, "queue_capacity": 8, "workers": 1${INGEST_EXTRA:+, $INGEST_EXTRA}}}
+{"http": {"profile": "$http_profile"${http_extra:+, $http_extra}},$MAP_SECTION
+ "ingest": {"replay_speed": 1, "loop_source": true, "queue_capacity": 8, "workers": 1${ingest_extra:+, $ingest_extra}}}
 JSON
   # (map_options stay at the daemon's defaults unless SEMMAP_BENCH_MAP sets some.)
   local args=(--map "$OUT/run.db" --config "$OUT/$profile.json" --listen 127.0.0.1:0)
