@@ -26,11 +26,21 @@ CONNECTIONS=${SEMMAP_BENCH_CONNECTIONS:-"16 64"}
 # profile:mode pairs; mode "live" replays the drive at 10 Hz, "read-only" serves the map alone
 # (to tell the HTTP layer's cost from the cost of fusing frames while serving). Profiles:
 # "httplib-defaults" (cpp-httplib as it ships), "hardened" (semmap's server, default config),
-# "robot" (hardened plus the configuration docs/api.md recommends for a 2-core robot that maps
-# and serves: ROBOT_HTTP and ROBOT_INGEST below).
+# "robot" (hardened plus data/configs/robot-2core.json, the configuration docs/api.md
+# recommends for a 2-core robot that maps and serves).
 RUNS=${SEMMAP_BENCH_RUNS:-"httplib-defaults:live hardened:live robot:live hardened:read-only"}
-ROBOT_HTTP='"max_requests_per_s": 11000, "request_tick_ms": 1'
-ROBOT_INGEST='"labeller_threads": 1, "worker_policy": "idle"'
+ROBOT_CONFIG=data/configs/robot-2core.json
+# The robot file's "http" and "ingest" sections as JSON fragments (it must hold no others).
+robot_section() {
+  python3 - "$ROBOT_CONFIG" "$1" <<'PY'
+import json, sys
+config = json.load(open(sys.argv[1]))
+assert set(config) <= {"http", "ingest"}, f"{sys.argv[1]}: only http and ingest sections are merged"
+print(json.dumps(config.get(sys.argv[2], {}))[1:-1])
+PY
+}
+ROBOT_HTTP=$(robot_section http)
+ROBOT_INGEST=$(robot_section ingest)
 REPEAT=${SEMMAP_BENCH_REPEAT:-1}
 DRIVE=${SEMMAP_BENCH_DRIVE:-"sim:street?frames=250&length_m=1000&seed=7"}
 LIVE_FRAMES=${SEMMAP_BENCH_LIVE_FRAMES:-0:100}

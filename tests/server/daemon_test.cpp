@@ -76,6 +76,16 @@ TEST(ApplyConfigFile, ReadsEverySection) {
   EXPECT_TRUE(c.isValid());
 }
 
+TEST(ApplyConfigFile, ReadsTheShippedRobotConfiguration) {
+  // data/configs/robot-2core.json: what docs/api.md recommends and bench/http/run.sh measures.
+  DaemonConfig c;
+  applyConfigFile(test::sourceDir() + "/data/configs/robot-2core.json", c);
+  EXPECT_GT(c.http.connection.max_requests_per_s, 0);
+  EXPECT_GT(c.http.connection.request_tick_ms, 0);
+  EXPECT_EQ(c.ingest.labeller_threads, 1);
+  EXPECT_EQ(c.ingest.worker_policy, "idle");
+}
+
 TEST(ApplyConfigFile, NamesUnknownKeysWrongTypesAndBadValues) {
   expectConfigError(R"({"http": {"keep_alive_timout_s": 5}})", "http.keep_alive_timout_s");
   expectConfigError(R"({"ingest": {"workers": "two"}})", "ingest.workers");
