@@ -835,6 +835,10 @@ struct Daemon::Impl {
     log("listening on http://" + config.http.host + ":" + std::to_string(port) + " (" +
         (ingest ? "ingest enabled" : "read-only: no model") + ")");
     if (ingest) ingest->start();
+    if (ingest && config.http.connection.max_requests_per_s <= 0)
+      log("note: queries are not rate-capped, so a query flood can take the CPU labelling needs (frames are "
+          "then dropped and counted); on a small machine that maps and serves set http.max_requests_per_s, "
+          "e.g. data/configs/robot-2core.json (docs/api.md)");
     std::thread http_thread([this] {
       nameThisThread("semmap-accept");
       api->run();

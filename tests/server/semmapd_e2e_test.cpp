@@ -189,6 +189,8 @@ TEST(SemmapdE2E, MapsLiveAnswersQueriesAndKeepsEveryAcknowledgedFrameAcrossSigte
     ++queries_ok;
   }
   ASSERT_GE(frames_seen, 3) << "the live source did not map 3 frames in 90 s\n" << daemon.log();
+  // Live ingest without a query cap: the log says what a query flood would do and what to set.
+  EXPECT_NE(daemon.log().find("queries are not rate-capped"), std::string::npos) << daemon.log();
   // ingest.worker_slice_ms reached the pipeline threads (where the kernel shows slices).
   const std::string task_dir = "/proc/" + std::to_string(daemon.pid()) + "/task";
   for (const auto& task : std::filesystem::directory_iterator(task_dir)) {
@@ -300,6 +302,8 @@ TEST(SemmapdE2E, IdlePolicyRunsThePipelineThreadsSchedIdleAndStillMaps) {
     ASSERT_TRUE(policy.count(other)) << other << " not running";
     EXPECT_EQ(policy[other], 0) << other;
   }
+  EXPECT_EQ(daemon.log().find("queries are not rate-capped"), std::string::npos) << "capped, yet the note:\n"
+                                                                                  << daemon.log();
   EXPECT_EQ(daemon.terminate(120s), 0) << daemon.log();
 }
 
