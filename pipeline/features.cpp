@@ -11,11 +11,12 @@ struct NamedSet {
 };
 
 // Table 3's names as the CLI and the model file spell them.
-constexpr std::array<NamedSet, 4> kSets{{
+constexpr std::array<NamedSet, 5> kSets{{
     {FeatureSetKind::kMinimal, "minimal"},
     {FeatureSetKind::kIcra07, "icra07"},
     {FeatureSetKind::kExtGeom, "extgeom"},
     {FeatureSetKind::kExtGeomTexture, "extgeom-texture"},
+    {FeatureSetKind::kExtGeomRemission, "extgeom-remission"},
 }};
 
 void appendRange(std::vector<int>& cols, int first, int count) {
@@ -38,7 +39,8 @@ std::string FeatureSpec::name() const {
 
 std::vector<int> FeatureSpec::columns() const {
   using namespace feature_col;
-  const bool ext_geometry = kind == FeatureSetKind::kExtGeom || kind == FeatureSetKind::kExtGeomTexture;
+  const bool ext_geometry = kind == FeatureSetKind::kExtGeom || kind == FeatureSetKind::kExtGeomTexture ||
+                            kind == FeatureSetKind::kExtGeomRemission;
   // Ascending column order, so every set is a sub-sequence of the full record.
   std::vector<int> cols{kNormalCos};
   if (ext_geometry) cols.insert(cols.end(), {kPlaneFit, kPatchSize, kHeight});
@@ -47,6 +49,7 @@ std::vector<int> FeatureSpec::columns() const {
   appendRange(cols, kSatHist, kBins);
   if (kind == FeatureSetKind::kIcra07) cols.insert(cols.end(), {kHueStd, kSatStd});
   if (kind == FeatureSetKind::kExtGeomTexture) appendRange(cols, kDescriptor, kDescriptorDims);
+  if (kind == FeatureSetKind::kExtGeomRemission) cols.push_back(kRemission);
   return cols;
 }
 

@@ -25,14 +25,18 @@ inline constexpr int kHueStd = 36;      // standard deviation of hue in the wind
 inline constexpr int kSatStd = 37;      // standard deviation of saturation, [0,1] scale
 inline constexpr int kDescriptor = 38;  // texture descriptor: SIFT pooled to 2×2×8, L2-normalised (appearance.hpp)
 inline constexpr int kDescriptorDims = 32;
-inline constexpr int kFullDims = kDescriptor + kDescriptorDims;
+/// Lidar remission (intensity) of the point, [0,1] (not in the paper: Table 3 has no laser
+/// intensity; `extgeom-remission` adds it to the geometry the scan alone gives).
+inline constexpr int kRemission = kDescriptor + kDescriptorDims;
+inline constexpr int kFullDims = kRemission + 1;
 inline constexpr int kBins = 15;
 }  // namespace feature_col
 
-enum class FeatureSetKind { kMinimal, kIcra07, kExtGeom, kExtGeomTexture };
+enum class FeatureSetKind { kMinimal, kIcra07, kExtGeom, kExtGeomTexture, kExtGeomRemission };
 
 /// A feature set of Table 3: minimal (33 dims), icra07 (35), extgeom (36),
-/// extgeom-texture (36 + descriptor).
+/// extgeom-texture (36 + descriptor); and extgeom-remission (37: extgeom + lidar remission),
+/// which is semmap's, not the paper's.
 struct FeatureSpec {
   FeatureSetKind kind = FeatureSetKind::kExtGeom;
 
@@ -43,8 +47,13 @@ struct FeatureSpec {
   int dims() const { return static_cast<int>(columns().size()); }
   bool needsDescriptor() const { return kind == FeatureSetKind::kExtGeomTexture; }
   /// Columns that need the image (appearance + image position).
-  static bool isAppearanceColumn(int col) { return col >= feature_col::kImageX; }
+  static bool isAppearanceColumn(int col) { return col >= feature_col::kImageX && col != feature_col::kRemission; }
 };
+
+/// The remission column's value for a lidar intensity: clamped to [0,1], 0 when not finite.
+inline float remissionFeature(float intensity) {
+  return intensity >= 0.0f ? (intensity <= 1.0f ? intensity : 1.0f) : 0.0f;  // NaN → 0
+}
 
 /// Row-major N × kFullDims.
 using FeatureMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;

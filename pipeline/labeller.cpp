@@ -194,14 +194,16 @@ std::vector<std::uint32_t> chooseVoters(const Cloud& cloud, const ProjectedPoint
   return sampleVoters(groups.group_of_poi, positions, groups.num_groups, per_group);
 }
 
-FeatureMatrix featuresOfVoters(const Frame& frame, const AppearanceImage& image, const ProjectedPoints& poi,
-                               const FeatureMatrix& poi_geometry, const std::vector<std::uint32_t>& voters,
-                               const Model& model, const LabellerOptions& o) {
+FeatureMatrix featuresOfVoters(const Frame& frame, const Cloud& cloud, const AppearanceImage& image,
+                               const ProjectedPoints& poi, const FeatureMatrix& poi_geometry,
+                               const std::vector<std::uint32_t>& voters, const Model& model, const LabellerOptions& o) {
   FeatureMatrix full = FeatureMatrix::Zero(static_cast<Eigen::Index>(voters.size()), feature_col::kFullDims);
   std::vector<Eigen::Vector2f> uv(voters.size());
   std::vector<float> depth(voters.size());
   for (std::size_t k = 0; k < voters.size(); ++k) {
     full.row(static_cast<Eigen::Index>(k)).head(poi_geometry.cols()) = poi_geometry.row(voters[k]);
+    full(static_cast<Eigen::Index>(k), feature_col::kRemission) =
+        remissionFeature(cloud.points(static_cast<Eigen::Index>(poi.index[voters[k]]), 3));
     uv[k] = poi.uv_px[voters[k]];
     depth[k] = poi.depth_m[voters[k]];
   }
@@ -333,7 +335,7 @@ LabelledScan Labeller::Impl::labelWithImage(const Frame& frame) const {
   const VoteGroups groups = clock.time("vote", [&] { return voteGroups(poi, image.segments, poi_ground, o); });
   const std::vector<std::uint32_t> voters = clock.time("vote", [&] { return chooseVoters(cloud, poi, groups, o); });
   const FeatureMatrix full = clock.time("feature_extraction", [&] {
-    return featuresOfVoters(frame, image.appearance, poi, poi_geometry, voters, *model, o);
+    return featuresOfVoters(frame, cloud, image.appearance, poi, poi_geometry, voters, *model, o);
   });
   const auto num_classes = static_cast<Eigen::Index>(model->classes().numLeaves());
   const Eigen::MatrixXf posterior = clock.time("classification", [&] {

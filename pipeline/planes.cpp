@@ -656,6 +656,7 @@ void geometricFeatures(const PointMatrix& points, const PlaneSegmentation& seg, 
     full(i, kPlaneFit) = v.plane_fit;
     full(i, kPatchSize) = v.patch_size;
     full(i, kHeight) = std::clamp(h, h_min, h_max);
+    if (full.cols() > kRemission) full(i, kRemission) = remissionFeature(points(static_cast<Eigen::Index>(row), 3));
   }
 }
 

@@ -105,7 +105,7 @@ int runTrain(const std::vector<std::string>& raw_args) {
   p.option("--data", "PATH[@A:B,...]", "labelled dataset, log or sim: URI; repeat for several; @ranges picks frames")
       .option("--supplement", "PATH[@A:B,...]", "data used only for classes no --data labels (e.g. synthetic walls); repeatable")
       .option("--out", "FILE", "model file to write (.smm)")
-      .option("--feature-set", "NAME", "minimal | icra07 | extgeom | extgeom-texture (Table 3)", std::string("extgeom"))
+      .option("--feature-set", "NAME", "minimal | icra07 | extgeom | extgeom-texture (Table 3) | extgeom-remission (extgeom + lidar remission)", std::string("extgeom"))
       .option("--per-class", "N", "training data per class and classifier (paper: 8000)", std::string("8000"))
       .option("--calib-per-class", "N", "Platt calibration hold-out per class (paper: 2000)", std::string("2000"))
       .option("--min-samples", "N", "classes with fewer samples in an expert's data are not its targets", std::string("100"))
@@ -125,7 +125,7 @@ int runTrain(const std::vector<std::string>& raw_args) {
   if (data.empty()) throw cli::UsageError("at least one --data PATH is required (see 'semmap train --help')");
   const std::string out_path = p.get("--out");
   const auto spec = FeatureSpec::fromName(p.get("--feature-set"));
-  if (!spec) throw cli::UsageError("unknown --feature-set '" + p.get("--feature-set") + "' (minimal, icra07, extgeom, extgeom-texture)");
+  if (!spec) throw cli::UsageError("unknown --feature-set '" + p.get("--feature-set") + "' (minimal, icra07, extgeom, extgeom-texture, extgeom-remission)");
   const std::string grid = p.get("--grid");
   if (grid != "quick" && grid != "paper") throw cli::UsageError("--grid must be quick or paper");
 

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 #include <set>
 
 namespace semmap {
@@ -15,10 +17,11 @@ TEST(FeatureSpec, DimensionsOfTableThree) {
   EXPECT_EQ(FeatureSpec{FeatureSetKind::kIcra07}.dims(), 35);
   EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeom}.dims(), 36);
   EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomTexture}.dims(), 36 + kDescriptorDims);
+  EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomRemission}.dims(), 37);  // semmap's: extgeom + remission
 }
 
 TEST(FeatureSpec, NamesRoundTrip) {
-  for (const char* name : {"minimal", "icra07", "extgeom", "extgeom-texture"}) {
+  for (const char* name : {"minimal", "icra07", "extgeom", "extgeom-texture", "extgeom-remission"}) {
     const auto spec = FeatureSpec::fromName(name);
     ASSERT_TRUE(spec.has_value()) << name;
     EXPECT_EQ(spec->name(), name);
@@ -30,7 +33,7 @@ TEST(FeatureSpec, NamesRoundTrip) {
 
 TEST(FeatureSpec, ColumnsAreDistinctAscendingAndInRange) {
   for (const auto kind : {FeatureSetKind::kMinimal, FeatureSetKind::kIcra07, FeatureSetKind::kExtGeom,
-                          FeatureSetKind::kExtGeomTexture}) {
+                          FeatureSetKind::kExtGeomTexture, FeatureSetKind::kExtGeomRemission}) {
     const auto cols = FeatureSpec{kind}.columns();
     EXPECT_TRUE(std::is_sorted(cols.begin(), cols.end()));
     EXPECT_EQ(std::set<int>(cols.begin(), cols.end()).size(), cols.size());
@@ -59,6 +62,12 @@ TEST(FeatureSpec, SetsContainWhatTableThreeSays) {
   }
   EXPECT_TRUE(has(FeatureSetKind::kExtGeomTexture, kDescriptor + kDescriptorDims - 1));
   EXPECT_FALSE(has(FeatureSetKind::kExtGeom, kDescriptor));
+  // extgeom-remission: extgeom's columns plus the remission, nothing else.
+  std::vector<int> with_remission = FeatureSpec{FeatureSetKind::kExtGeom}.columns();
+  with_remission.push_back(kRemission);
+  EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomRemission}.columns(), with_remission);
+  EXPECT_FALSE(has(FeatureSetKind::kExtGeom, kRemission));
+  EXPECT_FALSE(has(FeatureSetKind::kExtGeomTexture, kRemission));
   EXPECT_TRUE(FeatureSpec{FeatureSetKind::kExtGeomTexture}.needsDescriptor());
   EXPECT_FALSE(FeatureSpec{FeatureSetKind::kExtGeom}.needsDescriptor());
 }
@@ -67,6 +76,15 @@ TEST(FeatureSpec, AppearanceColumnsStartAtImagePosition) {
   EXPECT_FALSE(FeatureSpec::isAppearanceColumn(kHeight));
   EXPECT_TRUE(FeatureSpec::isAppearanceColumn(kImageX));
   EXPECT_TRUE(FeatureSpec::isAppearanceColumn(kDescriptor));
+  EXPECT_FALSE(FeatureSpec::isAppearanceColumn(kRemission));  // the scan's, so the geometry expert's
+}
+
+TEST(FeatureSpec, RemissionIsClampedAndNonFiniteIsZero) {
+  EXPECT_FLOAT_EQ(remissionFeature(0.25f), 0.25f);
+  EXPECT_FLOAT_EQ(remissionFeature(1.7f), 1.0f);
+  EXPECT_FLOAT_EQ(remissionFeature(-0.1f), 0.0f);
+  EXPECT_FLOAT_EQ(remissionFeature(std::nanf("")), 0.0f);
+  EXPECT_FLOAT_EQ(remissionFeature(std::numeric_limits<float>::infinity()), 1.0f);
 }
 
 }  // namespace

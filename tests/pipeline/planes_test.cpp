@@ -188,7 +188,9 @@ TEST(Planes, GeometricFeaturesOfFloorWallAndClutter) {
   EXPECT_GT(meanOf(kPatchSize, 0, floor_end), 5.0f);
   EXPECT_LE(full.col(kPatchSize).maxCoeff(), static_cast<float>(options.patch_size_cap_m2));
   EXPECT_LE(full.col(kHeight).maxCoeff(), static_cast<float>(options.height_max_m));
-  EXPECT_TRUE(full.rightCols(kFullDims - kHeight - 1).isZero());
+  // Appearance columns stay for the image to fill; the remission is the scan's intensity.
+  EXPECT_TRUE(full.middleCols(kImageX, kRemission - kImageX).isZero());
+  EXPECT_TRUE((full.col(kRemission).array() == 0.5f).all());
   EXPECT_TRUE(seg.ground.fitted);
 }
 
