@@ -172,7 +172,9 @@ for run in $(for _ in $(seq 1 "$REPEAT"); do echo $RUNS; done); do
   for c in $CONNECTIONS; do
     in0=$(metric semmap_frames_in_total); lab0=$(metric semmap_frames_labelled_total)
     fus0=$(metric semmap_frames_fused_total); drop0=$(dropped)
-    line=$(wrk -t2 -c"$c" -d"${DURATION}s" --latency -s "$LUA" "http://127.0.0.1:$PORT" | tee "$OUT/wrk-$profile-$c.txt" | grep '^RESULT')
+    run_no=$((${run_no:-0} + 1))
+    line=$(wrk -t2 -c"$c" -d"${DURATION}s" --latency -s "$LUA" "http://127.0.0.1:$PORT" |
+           tee "$OUT/wrk-$run_no-$profile-$mode-$c.txt" | grep '^RESULT')  # one file per run: errors can be read later
     in1=$(metric semmap_frames_in_total); lab1=$(metric semmap_frames_labelled_total)
     fus1=$(metric semmap_frames_fused_total); drop1=$(dropped)
     val() { echo "$line" | tr ' ' '\n' | awk -F= -v k="$1" '$1 == k {print $2}'; }
