@@ -120,6 +120,25 @@ GroundSplitFit fitGroundSplit(std::span<const float> height_m, std::span<const f
       }
     }
   }
+  if (options.low_band) {
+    // Ground for k0 (height < height_grid[k0], any normal) or for (k, j): count(a ≤ k0) +
+    // C(k, j) − C(k0, j), C the cumulated histogram above; k0 < k (k0 = k adds nothing).
+    for (int k = 1; k < steps; ++k) {
+      for (int j = 0; j < steps; ++j) {
+        for (int k0 = 0; k0 < k; ++k0) {
+          const double true_ground = ground_hist(k0, 0) + ground_hist(k, j + 1) - ground_hist(k0, j + 1);
+          const double false_ground = other_hist(k0, 0) + other_hist(k, j + 1) - other_hist(k0, j + 1);
+          const double err = (false_ground + (static_cast<double>(fit.num_ground) - true_ground)) / n;
+          if (err < best - 1e-12) {
+            best = err;
+            fit.split.max_height_m = fit.height_grid[static_cast<std::size_t>(k)];
+            fit.split.min_normal_cos = fit.cos_grid[static_cast<std::size_t>(j)];
+            fit.split.low_height_m = fit.height_grid[static_cast<std::size_t>(k0)];
+          }
+        }
+      }
+    }
+  }
   fit.split.training_error = static_cast<float>(best);
   return fit;
 }

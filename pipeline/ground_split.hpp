@@ -1,7 +1,8 @@
 #pragma once
 // Ground / non-ground separation by the Bayes decision rule (Sec. 6.1, 7.1).
 //
-// A datum is ground iff height < h and normal_cos > c. The thresholds (h, c) minimise the
+// A datum is ground iff height < h and normal_cos > c (or, with the low band, height < h₀ ≤ h
+// whatever its normal). The thresholds (h, c[, h₀]) minimise the
 // empirical probability of error p(error) ≈ (FP + FN) / N (eq. 2) over a grid of `steps` values
 // per dimension spanning the training data. Counting is done on a (steps+1)² histogram with 2D
 // cumulative sums, so the search costs O(N + steps²) instead of O(N · steps²).
@@ -22,6 +23,11 @@ struct GroundSplitOptions {
   /// tower) do not waste the resolution. 0 and 1 span the full range.
   double lower_quantile = 0.001;
   double upper_quantile = 0.999;
+  /// Also search a low band h₀ ≤ h below which every datum is ground whatever its normal
+  /// (GroundSplit::low_height_m): kerb faces, steps and the road at the foot of a car sit in
+  /// vertical or rough patches. Not the paper's (false: its two thresholds exactly); the search
+  /// keeps the band off unless it lowers the training error.
+  bool low_band = true;
 
   bool isValid(std::string* why = nullptr) const;
 };

@@ -163,6 +163,8 @@ bool validateContents(const ModelContents& m, std::string* why) {
   if (!(std::isfinite(g.max_height_m) && std::isfinite(g.min_normal_cos) && std::isfinite(g.training_error)))
     return (*why = "ground thresholds are not finite", false);
   if (g.training_error < 0 || g.training_error > 1) return (*why = "ground training error outside [0, 1]", false);
+  if (std::isnan(g.low_height_m) || g.low_height_m > g.max_height_m || g.low_height_m == std::numeric_limits<float>::infinity())
+    return (*why = "ground low band must be below the height threshold (or −∞)", false);
   const auto kind = static_cast<int>(m.features.kind);
   if (kind < 0 || kind > static_cast<int>(FeatureSetKind::kExtGeomRemission)) return (*why = "unknown feature set", false);
   if (m.experts.size() > kMaxExperts) return (*why = "too many experts", false);
@@ -387,6 +389,7 @@ std::string encodePayload(const ModelContents& m) {
   w.f32(m.ground.max_height_m);
   w.f32(m.ground.min_normal_cos);
   w.f32(m.ground.training_error);
+  w.f32(m.ground.low_height_m);  // version 2
   w.str(m.provenance.created_utc);
   w.str(m.provenance.command);
   w.str(m.provenance.data_summary);
@@ -396,7 +399,7 @@ std::string encodePayload(const ModelContents& m) {
   return w.bytes();
 }
 
-ModelContents decodePayload(std::string_view payload, const std::string& source) {
+ModelContents decodePayload(std::string_view payload, const std::string& source, std::uint32_t version) {
   ByteReader r(payload, source);
   ModelContents m;
   {
@@ -409,6 +412,9 @@ ModelContents decodePayload(std::string_view payload, const std::string& source)
   m.ground.max_height_m = r.f32("ground.max_height_m");
   m.ground.min_normal_cos = r.f32("ground.min_normal_cos");
   m.ground.training_error = r.f32("ground.training_error");
+  // Version 1: the paper's rule. −∞ (no band) is a valid value here, so not r.f32 (finite
+  // only); validateContents() refuses NaN, +∞ and a band above the height threshold.
+  if (version >= 2) m.ground.low_height_m = std::bit_cast<float>(r.u32("ground.low_height_m"));
   m.provenance.created_utc = r.str("provenance.created_utc");
   m.provenance.command = r.str("provenance.command");
   m.provenance.data_summary = r.str("provenance.data_summary");
@@ -713,9 +719,9 @@ Model Model::read(std::istream& in, const std::string& source_name) {
   const std::uint32_t version = h.u32("version");
   const std::uint64_t size = h.u64("payload_size");
   const std::uint32_t crc = h.u32("checksum");
-  if (version != kFormatVersion)
+  if (version < 1 || version > kFormatVersion)
     throw Error(ErrorKind::kUnsupported, source_name, "model format version " + std::to_string(version) +
-                                                          " (this build reads version " + std::to_string(kFormatVersion) + ")");
+                                                          " (this build reads versions 1.." + std::to_string(kFormatVersion) + ")");
   if (size > model_file::kMaxPayloadBytes)
     throw Error(ErrorKind::kCorrupt, source_name, "payload size " + std::to_string(size) + " exceeds the limit of " +
                                                       std::to_string(model_file::kMaxPayloadBytes) + " bytes");
@@ -734,7 +740,7 @@ Model Model::read(std::istream& in, const std::string& source_name) {
   }
   if (crc32(payload) != crc) throw Error(ErrorKind::kCorrupt, source_name, "checksum mismatch");
 
-  ModelContents contents = decodePayload(payload, source_name);
+  ModelContents contents = decodePayload(payload, source_name, version);
   std::string why;
   if (!validateContents(contents, &why)) throw Error(ErrorKind::kCorrupt, source_name, why);
   Model m;

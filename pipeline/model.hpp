@@ -12,6 +12,7 @@
 #include <iosfwd>
 #include <memory>
 #include <optional>
+#include <limits>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -30,8 +31,11 @@ struct GroundSplit {
   float min_normal_cos = 0.9f;
   /// Training misclassification rate (FP + FN) / N at these thresholds.
   float training_error = 0.0f;
+  /// Below this height a datum is ground whatever its normal (kerb faces, the road at the foot
+  /// of a car); −∞, the default, is the paper's rule (GroundSplitOptions::low_band). ≤ max_height_m.
+  float low_height_m = -std::numeric_limits<float>::infinity();
   bool isGround(float height_m, float normal_cos) const {
-    return height_m < max_height_m && normal_cos > min_normal_cos;
+    return height_m < low_height_m || (height_m < max_height_m && normal_cos > min_normal_cos);
   }
 };
 
@@ -122,7 +126,7 @@ class Model {
   Model(const Model&);
   Model& operator=(const Model&);
 
-  static constexpr std::uint32_t kFormatVersion = 1;
+  static constexpr std::uint32_t kFormatVersion = 2;  // 2: GroundSplit::low_height_m (1 still reads)
 
   /// Builds a model from trained parts. Throws Error(kInvalidArgument, "model", ...) naming the
   /// first inconsistency (the same checks the file reader applies).

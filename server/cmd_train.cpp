@@ -5,6 +5,7 @@
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <cmath>
 #include <iomanip>
 #include <iostream>
 #include <sstream>
@@ -79,7 +80,9 @@ void addSource(const std::string& argument, bool supplementary, const OpenOption
 void printReport(const TrainingReport& report, const Model& model, std::ostream& out) {
   const auto& g = report.ground;
   out << std::fixed << std::setprecision(3) << "ground split: height < " << g.split.max_height_m << " m and normal cos > "
-      << g.split.min_normal_cos << ", training error " << 100.0 * g.split.training_error << " % (" << g.num_ground
+      << g.split.min_normal_cos;
+  if (std::isfinite(g.split.low_height_m)) out << ", or height < " << g.split.low_height_m << " m (low band)";
+  out << ", training error " << 100.0 * g.split.training_error << " % (" << g.num_ground
       << " ground, " << g.num_non_ground << " non-ground data)\n";
   out << "classifiers:\n";
   out << "  expert      branch      target                    C        gamma    cv acc  calib acc  train+/-     SVs\n";
@@ -112,6 +115,7 @@ int runTrain(const std::vector<std::string>& raw_args) {
       .option("--grid", "quick|paper", "(C, gamma) search grid, five-fold cross-validation", std::string("quick"))
       .option("--centres", "N", "reduced-set centres per expert for the fast kernel (0 = exact basis in float)", std::string("512"))
       .flag("--no-full-expert", "never train the full expert (geometry x appearance only)")
+      .flag("--paper-ground-split", "the paper's two ground thresholds only (no low band for kerbs and steps)")
       .option("--threads", "N", "classifiers trained concurrently", std::string("2"))
       .option("--seed", "S", "seed of every random choice (sampling, folds, reservoirs)", std::string("1"));
   addSourceFlags(p);
@@ -138,6 +142,7 @@ int runTrain(const std::vector<std::string>& raw_args) {
   options.threads = positiveInt(p, "--threads");
   options.seed = static_cast<std::uint32_t>(p.getInt("--seed"));
   options.full_expert = !p.has("--no-full-expert");
+  options.ground.low_band = !p.has("--paper-ground-split");
   options.fast.centres = static_cast<int>(p.getInt("--centres"));
   if (options.fast.centres < 0) throw cli::UsageError("--centres must be >= 0");
   std::string why;

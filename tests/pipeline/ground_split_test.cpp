@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 #include <vector>
 
@@ -43,6 +44,7 @@ TEST(GroundSplit, MatchesBruteForceOnTheGrid) {
   const SplitData d = syntheticScene(3000, 1);
   GroundSplitOptions options;
   options.steps = 30;
+  options.low_band = false;  // the paper's two thresholds
   const GroundSplitFit fit = fitGroundSplit(d.height, d.cos, d.ground, options);
   ASSERT_EQ(fit.error.rows(), 30);
   double best = 1.0;
@@ -68,6 +70,54 @@ TEST(GroundSplit, FindsTheGapAndGeneralises) {
   EXPECT_LT(fit.split.min_normal_cos, 0.95f);
   EXPECT_LT(fit.split.training_error, 0.03f);
   EXPECT_NEAR(groundSplitError(fit.split, test.height, test.cos, test.ground), fit.split.training_error, 0.01);
+}
+
+/// syntheticScene plus kerb faces: ground points 0–0.12 m up in vertical patches.
+SplitData withKerbs(int n, std::uint32_t seed) {
+  SplitData d = syntheticScene(n, seed);
+  std::mt19937 rng(seed + 100);
+  std::uniform_real_distribution<float> u01(0.0f, 1.0f);
+  for (int i = 0; i < n / 10; ++i) {
+    d.height.push_back(0.12f * u01(rng));
+    d.cos.push_back(0.2f * u01(rng));
+    d.ground.push_back(1);
+  }
+  return d;
+}
+
+TEST(GroundSplit, LowBandMatchesBruteForceOnTheGrid) {
+  const SplitData d = withKerbs(3000, 4);
+  GroundSplitOptions options;
+  options.steps = 20;
+  const GroundSplitFit fit = fitGroundSplit(d.height, d.cos, d.ground, options);
+  double best = 1.0;
+  for (int k = 0; k < 20; ++k)
+    for (int j = 0; j < 20; ++j)
+      for (int k0 = -1; k0 < k; ++k0) {
+        GroundSplit s{fit.height_grid[k], fit.cos_grid[j], 0.0f};
+        if (k0 >= 0) s.low_height_m = fit.height_grid[k0];
+        best = std::min(best, groundSplitError(s, d.height, d.cos, d.ground));
+      }
+  EXPECT_NEAR(fit.split.training_error, best, 1e-6);
+  EXPECT_NEAR(groundSplitError(fit.split, d.height, d.cos, d.ground), fit.split.training_error, 1e-6);
+}
+
+TEST(GroundSplit, LowBandTakesKerbFacesAndStaysOffWithout) {
+  const SplitData train = withKerbs(20000, 5), test = withKerbs(20000, 6);
+  GroundSplitOptions paper;
+  paper.low_band = false;
+  const GroundSplitFit two = fitGroundSplit(train.height, train.cos, train.ground, paper);
+  const GroundSplitFit three = fitGroundSplit(train.height, train.cos, train.ground);
+  EXPECT_TRUE(std::isinf(two.split.low_height_m));
+  // Kerb faces reach 0.12 m, clutter starts at 0.1 m: the band ends between.
+  ASSERT_TRUE(std::isfinite(three.split.low_height_m));
+  EXPECT_GT(three.split.low_height_m, 0.08f);
+  EXPECT_LT(three.split.low_height_m, 0.14f);
+  EXPECT_LE(three.split.low_height_m, three.split.max_height_m);
+  // The two thresholds take the kerbs too by giving up the normal below ~0.12 m, and then lose
+  // the level ground above it: the band does better on unseen data.
+  EXPECT_LT(groundSplitError(three.split, test.height, test.cos, test.ground),
+            groundSplitError(two.split, test.height, test.cos, test.ground) - 0.002);
 }
 
 TEST(GroundSplit, SkipsNonFiniteAndHandlesEmpty) {

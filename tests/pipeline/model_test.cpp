@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <random>
 #include <sstream>
 
@@ -355,6 +356,49 @@ TEST(ModelFile, HeaderChecks) {
   bad = bytes;
   for (int k = 0; k < 8; ++k) bad[12 + static_cast<std::size_t>(k)] = static_cast<char>(0xFF);  // payload size 2^64-1
   expectCorrupt(bad, "huge payload size");
+}
+
+/// The same model as version 1 wrote it: no ground.low_height_m after ground.training_error.
+std::string asVersionOne(const std::string& v2) {
+  const auto u32At = [&](std::size_t at) {
+    std::uint32_t v = 0;
+    for (int i = 0; i < 4; ++i) v |= static_cast<std::uint32_t>(static_cast<unsigned char>(v2[at + static_cast<std::size_t>(i)])) << (8 * i);
+    return v;
+  };
+  const auto putU32 = [](std::string& b, std::size_t at, std::uint32_t v) {
+    for (int i = 0; i < 4; ++i) b[at + static_cast<std::size_t>(i)] = static_cast<char>(v >> (8 * i));
+  };
+  std::string payload = v2.substr(model_file::kHeaderSize);
+  const std::size_t low_at = 4 + u32At(model_file::kHeaderSize) + 1 + 3 * 4;  // class set, kind, three f32
+  payload.erase(low_at, 4);
+  std::string v1 = v2.substr(0, model_file::kHeaderSize) + payload;
+  putU32(v1, 8, 1);  // version
+  for (int i = 0; i < 8; ++i) v1[12 + static_cast<std::size_t>(i)] = static_cast<char>(static_cast<std::uint64_t>(payload.size()) >> (8 * i));
+  putU32(v1, 20, crc32(payload));
+  return v1;
+}
+
+TEST(ModelFile, VersionOneFilesStillReadWithThePapersGroundRule) {
+  ModelContents c = syntheticModel().contents();
+  c.ground.low_height_m = 0.05f;
+  const Model with_band = Model::fromContents(c);
+  const std::string v2 = bytesOf(with_band);
+  EXPECT_EQ(readBytes(v2).ground().low_height_m, 0.05f);
+  const Model v1 = readBytes(asVersionOne(v2));
+  EXPECT_TRUE(std::isinf(v1.ground().low_height_m) && v1.ground().low_height_m < 0);
+  EXPECT_EQ(v1.ground().max_height_m, with_band.ground().max_height_m);
+  EXPECT_EQ(v1.numSupportVectors(), with_band.numSupportVectors());
+  EXPECT_TRUE(v1.ground().isGround(0.01f, 0.99f));
+  EXPECT_FALSE(v1.ground().isGround(0.01f, 0.1f));     // a kerb face: non-ground by the paper's rule
+  EXPECT_TRUE(with_band.ground().isGround(0.01f, 0.1f));  // ground below the low band
+}
+
+TEST(ModelFile, GroundLowBandMustLieBelowTheHeightThreshold) {
+  for (const float bad : {std::nanf(""), 0.3f, std::numeric_limits<float>::infinity()}) {
+    ModelContents c = syntheticModel().contents();
+    c.ground.low_height_m = bad;  // max_height_m is 0.25
+    EXPECT_THROW(Model::fromContents(c), Error) << bad;
+  }
 }
 
 TEST(ModelFile, Crc32MatchesTheStandardCheckValue) { EXPECT_EQ(crc32("123456789"), 0xCBF43926u); }
