@@ -122,7 +122,9 @@ int runTrain(const std::vector<std::string>& raw_args) {
   p.epilog(
       "Example (the shipped model, see models/README.md):\n"
       "  semmap train --data ../shared/data/semantic-kitti@0:2 --data ../shared/data/camvid@0:3,4:7,8:11 \\\n"
-      "               --supplement 'sim:street?frames=20&seed=11' --out models/default.smm\n"
+      "               --data ../shared/data/kitti-object@0:2 --data ../shared/data/kitti-odometry-seq15 \\\n"
+      "               --supplement 'sim:street?frames=20&seed=11' --feature-set extgeom-remission \\\n"
+      "               --out models/default.smm\n"
       "Frames with point labels and images train every expert; scans without images train the geometry\n"
       "expert; labelled images without scans train the appearance expert (pixels are sampled).");
   if (!p.parse(args)) return 0;
