@@ -163,7 +163,7 @@ bool validateContents(const ModelContents& m, std::string* why) {
   if (!(std::isfinite(g.max_height_m) && std::isfinite(g.min_normal_cos) && std::isfinite(g.training_error)))
     return (*why = "ground thresholds are not finite", false);
   if (g.training_error < 0 || g.training_error > 1) return (*why = "ground training error outside [0, 1]", false);
-  if (std::isnan(g.low_height_m) || g.low_height_m > g.max_height_m || g.low_height_m == std::numeric_limits<float>::infinity())
+  if (!(g.low_height_m <= g.max_height_m))  // also NaN and +∞ (max_height_m is finite here)
     return (*why = "ground low band must be below the height threshold (or −∞)", false);
   const auto kind = static_cast<int>(m.features.kind);
   if (kind < 0 || kind > static_cast<int>(FeatureSetKind::kExtGeomRemission)) return (*why = "unknown feature set", false);

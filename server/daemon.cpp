@@ -236,6 +236,19 @@ class Log {
   Daemon::LogFn sink_;
 };
 
+/// The scheduling every pipeline thread (labelling, map writer, source feeder) shares:
+/// worker_policy "idle" puts it in SCHED_IDLE; otherwise, or if the kernel refuses, it gets
+/// worker_slice_ms. `what` names the thread in log lines. Returns true when it runs SCHED_IDLE.
+bool schedulePipelineThread(const IngestConfig& c, const char* what, const Log& log) {
+  if (c.worker_policy == "idle") {
+    if (setThisThreadIdle()) return true;
+    log(std::string("cannot run the ") + what + " thread SCHED_IDLE; using the normal scheduler");
+  }
+  if (!setThisThreadSlice(c.worker_slice_ms))
+    log(std::string("cannot set the ") + what + " thread's time slice (needs Linux 6.12 or later); using the default");
+  return false;
+}
+
 // ---------------------------------------------------------------------------------------------
 // A bounded FIFO shared by producers and consumers; close() wakes everyone and lets consumers
 // drain what is left.
@@ -506,7 +519,6 @@ class Ingest final : public api::FrameSink {
   /// Scheduling of this labelling thread (IngestConfig::worker_policy); threads the Labeller
   /// starts inherit it.
   void applyWorkerPolicy() {
-    if (config_.worker_policy == "idle" && applyIdle("labelling")) return;
     if (config_.worker_policy == "fifo") {
       sched_param param{};
       param.sched_priority = 1;
@@ -514,24 +526,11 @@ class Ingest final : public api::FrameSink {
       log_("cannot run the labelling thread SCHED_FIFO (needs CAP_SYS_NICE); using nice " +
            std::to_string(config_.worker_nice));
     }
-    // Linux nice values are per thread.
+    // Linux nice values are per thread (SCHED_IDLE, below, has no nice levels).
     if (config_.worker_nice != 0 && setpriority(PRIO_PROCESS, static_cast<id_t>(::gettid()), config_.worker_nice) != 0)
       log_("cannot set the labelling thread's nice value to " + std::to_string(config_.worker_nice) +
            " (a negative one needs CAP_SYS_NICE); continuing at normal priority");
-    applySlice("labelling");
-  }
-
-  /// worker_policy "idle" for the calling pipeline thread; false (logged) if refused.
-  bool applyIdle(const char* what) {
-    if (setThisThreadIdle()) return true;
-    log_(std::string("cannot run the ") + what + " thread SCHED_IDLE; using the normal scheduler");
-    return false;
-  }
-
-  /// IngestConfig::worker_slice_ms for the calling pipeline thread.
-  void applySlice(const char* what) {
-    if (!setThisThreadSlice(config_.worker_slice_ms))
-      log_(std::string("cannot set the ") + what + " thread's time slice (needs Linux 6.12 or later); using the default");
+    schedulePipelineThread(config_, "labelling", log_);
   }
 
   void labelLoop() {
@@ -568,7 +567,7 @@ class Ingest final : public api::FrameSink {
   }
 
   void writeLoop() {
-    if (config_.worker_policy != "idle" || !applyIdle("map writer")) applySlice("map writer");
+    schedulePipelineThread(config_, "map writer", log_);
     while (auto job = labelled_.pop()) {
       const auto t0 = Clock::now();
       try {
@@ -846,10 +845,7 @@ struct Daemon::Impl {
     std::thread feeder;
     if (source && ingest) feeder = std::thread([this] {
       nameThisThread("semmap-feed");
-      if (config.ingest.worker_policy == "idle" && !setThisThreadIdle())
-        log("cannot run the feeder thread SCHED_IDLE; using the normal scheduler");
-      if (config.ingest.worker_policy != "idle" && !setThisThreadSlice(config.ingest.worker_slice_ms))
-        log("cannot set the feeder thread's time slice (needs Linux 6.12 or later); using the default");
+      schedulePipelineThread(config.ingest, "feeder", log);
       feedSource();
     });
 

@@ -39,16 +39,19 @@ TEST(RequestPacer, RequestsAtTheRateNeverWait) {
 
 TEST(RequestPacer, ThreadsTogetherKeepToTheRate) {
   // 4 threads × 40 requests at 2000/s with no burst: the last starts ≥ 159 intervals after
-  // the first, whatever the interleaving (sleeping can only make it later).
-  RequestPacer pacer(2000.0, 1);
-  const auto start = Clock::now();
-  std::vector<std::thread> threads;
-  for (int t = 0; t < 4; ++t)
-    threads.emplace_back([&] {
-      for (int i = 0; i < 40; ++i) pacer.wait();
-    });
-  for (auto& t : threads) t.join();
-  EXPECT_GE(Clock::now() - start, 159 * 500us);
+  // the first, whatever the interleaving (sleeping can only make it later). With a 1 ms grid
+  // too: waking on the grid never lets a request start before its slot.
+  for (const auto tick : {std::chrono::nanoseconds(0), std::chrono::nanoseconds(1ms)}) {
+    RequestPacer pacer(2000.0, 1, tick);
+    const auto start = Clock::now();
+    std::vector<std::thread> threads;
+    for (int t = 0; t < 4; ++t)
+      threads.emplace_back([&] {
+        for (int i = 0; i < 40; ++i) pacer.wait();
+      });
+    for (auto& t : threads) t.join();
+    EXPECT_GE(Clock::now() - start, 159 * 500us) << tick.count();
+  }
 }
 
 TEST(RequestPacer, WithATickWakeUpsAreRoundedUpToTheGrid) {
@@ -64,20 +67,6 @@ TEST(RequestPacer, WithATickWakeUpsAreRoundedUpToTheGrid) {
   EXPECT_EQ(ticked.reserve(t0), t0);
   EXPECT_EQ(ticked.reserve(t0), t0 + 1ms);
   EXPECT_EQ(ticked.reserve(t0), t0 + 2ms);
-}
-
-TEST(RequestPacer, TickedThreadsKeepToTheRate) {
-  // As ThreadsTogetherKeepToTheRate, with a 1 ms grid: waking on the grid never lets a
-  // request start before its slot, so the rate still holds.
-  RequestPacer pacer(2000.0, 1, 1ms);
-  const auto start = Clock::now();
-  std::vector<std::thread> threads;
-  for (int t = 0; t < 4; ++t)
-    threads.emplace_back([&] {
-      for (int i = 0; i < 40; ++i) pacer.wait();
-    });
-  for (auto& t : threads) t.join();
-  EXPECT_GE(Clock::now() - start, 159 * 500us);
 }
 
 TEST(RequestPacer, AWaitEndsWhenStopTurnsTrue) {
