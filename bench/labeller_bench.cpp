@@ -70,6 +70,17 @@ std::shared_ptr<const Model> realModel() {
 
 const LabellerOptions kDefaults;
 
+/// The vote's segmentation as the Labeller runs it: the model's k and minimum size (the former
+/// defaults without a model).
+SegmentationOptions voteSegmentation() {
+  SegmentationOptions o = kDefaults.segmentation;
+  if (const auto model = realModel()) {
+    o.k = model->segmentation().k;
+    o.min_size_px = static_cast<int>(model->segmentation().min_size_px);
+  }
+  return o;
+}
+
 std::vector<std::uint32_t> culledRows(const Frame& f) {
   return cullToFrustum(f.points_lidar, f.camera, f.T_camera_lidar, kDefaults.projection, kDefaults.cull_margin_m);
 }
@@ -155,7 +166,7 @@ BENCHMARK(BM_AppearanceOfAllPoi)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 /// implementation (default), 1: OpenCV's GraphSegmentation (the reference), same run.
 void BM_ImageSegmentation(benchmark::State& state) {
   SEMMAP_NEED_FRAME(state);
-  SegmentationOptions options = kDefaults.segmentation;
+  SegmentationOptions options = voteSegmentation();
   options.scale = static_cast<double>(state.range(0)) / 100.0;
   options.implementation = state.range(1) == 1 ? SegmentationOptions::Implementation::kOpenCV
                                                : SegmentationOptions::Implementation::kSemmap;
@@ -172,7 +183,7 @@ void BM_SampleAndVote(benchmark::State& state) {
   SEMMAP_NEED_FRAME(state);
   const ProjectedPoints poi =
       projectToImage(frame->points_lidar, frame->camera, frame->T_camera_lidar, kDefaults.projection);
-  const ImageSegmentation seg = segmentImage(frame->image_bgr, kDefaults.segmentation);
+  const ImageSegmentation seg = segmentImage(frame->image_bgr, voteSegmentation());
   std::vector<std::int32_t> segment_of_poi(poi.size());
   std::vector<Eigen::Vector3f> positions(poi.size());
   for (std::size_t k = 0; k < poi.size(); ++k) {

@@ -35,6 +35,8 @@ target_sources(semmap_pipeline PRIVATE
   training.cpp
   metrics.cpp
   plots.cpp
+  frame_scoring.cpp
+  vote_tuning.cpp
 )
 
 # calibration: camera-lidar target calibration and drift check

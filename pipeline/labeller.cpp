@@ -292,9 +292,15 @@ Labeller::Labeller(std::shared_ptr<const Model> model, const LabellerOptions& op
   if (!options.isValid(&why)) throw Error(ErrorKind::kInvalidArgument, "labeller options", why);
   impl_->model = std::move(model);
   impl_->options = options;
+  if (options.segmentation_from_model) {
+    impl_->options.segmentation.k = impl_->model->segmentation().k;
+    impl_->options.segmentation.min_size_px = static_cast<int>(impl_->model->segmentation().min_size_px);
+  }
 }
 
 Labeller::~Labeller() = default;
+
+const LabellerOptions& Labeller::options() const { return impl_->options; }
 
 LabelledScan Labeller::label(const Frame& frame) const {
   validateFrame(frame);

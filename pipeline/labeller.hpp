@@ -21,6 +21,10 @@ class Labeller {
   /// Thread-safe: one Labeller may label several frames concurrently.
   LabelledScan label(const Frame& frame) const;
 
+  /// The options in effect (with the model's vote segmentation unless
+  /// LabellerOptions::segmentation_from_model is false).
+  const LabellerOptions& options() const;
+
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;

@@ -18,6 +18,9 @@ struct LabellerOptions {
   ProjectionOptions projection;
   AppearanceOptions appearance;  // focal_px is taken from each frame's camera
   SegmentationOptions segmentation;
+  /// Take segmentation.k and .min_size_px from the model (Model::segmentation(), chosen by
+  /// training on its frames with images); false keeps `segmentation` as given.
+  bool segmentation_from_model = true;
   ClassifyOptions classify;
 
   /// Cull to the frustum (plus cull_margin_m) *before* plane segmentation, so planes are

@@ -43,6 +43,16 @@ const ClassScore* ViewReport::find(const std::string& name) const {
   return nullptr;
 }
 
+double ViewReport::accuracy() const {
+  double correct = 0, total = 0;
+  for (const auto& s : scores) {
+    if (s.support <= 0) continue;
+    correct += s.recall * s.support;
+    total += s.support;
+  }
+  return total > 0 ? correct / total : std::numeric_limits<double>::quiet_NaN();
+}
+
 ViewReport scoreView(const ConfusionTally& tally, ClassView view) {
   const ClassSet& cs = tally.classes();
   const auto n_leaves = static_cast<Eigen::Index>(cs.numLeaves());
@@ -285,6 +295,7 @@ void Evaluation::addFrame(const std::vector<ClassId>& truth, const Eigen::Matrix
     voted_.add(t, voted[i]);
     ground_total_ += 1;
     ground_wrong_ += classes_.info(t).is_ground != classes_.info(pointwise).is_ground;
+    voted_ground_wrong_ += classes_.info(t).is_ground != classes_.info(voted[i]).is_ground;
     // Reservoir of scored points for the ROC curves.
     ++roc_seen_;
     std::size_t slot = roc_truth_.size();
@@ -319,7 +330,10 @@ EvaluationReport Evaluation::report() const {
   EvaluationReport r;
   r.frames = frames_;
   r.points = pointwise_.total();
-  if (ground_total_ > 0) r.ground_error = ground_wrong_ / ground_total_;
+  if (ground_total_ > 0) {
+    r.ground_error = ground_wrong_ / ground_total_;
+    r.voted_ground_error = voted_ground_wrong_ / ground_total_;
+  }
   r.pointwise_leaves = scoreView(pointwise_, ClassView::kLeaves);
   r.voted_leaves = scoreView(voted_, ClassView::kLeaves);
   r.pointwise_meta = scoreView(pointwise_, ClassView::kMeta);

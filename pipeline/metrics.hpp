@@ -64,6 +64,9 @@ struct ViewReport {
   /// Columns normalised to sum 1 (diagonal = recall).
   Eigen::MatrixXd byColumns() const;
   const ClassScore* find(const std::string& name) const;
+  /// Correct predictions / scored points (a prediction is correct when its class covers the
+  /// truth); NaN without points.
+  double accuracy() const;
 };
 
 ViewReport scoreView(const ConfusionTally& tally, ClassView view);
@@ -105,6 +108,9 @@ struct EvaluationReport {
   std::size_t frames = 0;
   double points = 0;  // scored (non-ignored) points
   double ground_error = std::numeric_limits<double>::quiet_NaN();  // point-wise branch mistakes / points
+  /// The same for the voted labels (what the map stores): a segment's vote can move points
+  /// across the ground / non-ground boundary.
+  double voted_ground_error = std::numeric_limits<double>::quiet_NaN();
   ViewReport pointwise_leaves, voted_leaves, pointwise_meta, voted_meta;
   /// One curve per leaf with positives and negatives, then per coarse truth node present
   /// (its score is the summed posterior of its leaves).
@@ -131,7 +137,7 @@ class Evaluation {
   EvaluationOptions options_;
   ConfusionTally pointwise_, voted_;
   std::size_t frames_ = 0;
-  double ground_wrong_ = 0, ground_total_ = 0;
+  double ground_wrong_ = 0, voted_ground_wrong_ = 0, ground_total_ = 0;
   // ROC reservoir: truth and posterior rows.
   std::vector<ClassId> roc_truth_;
   std::vector<float> roc_posterior_;

@@ -165,6 +165,11 @@ bool validateContents(const ModelContents& m, std::string* why) {
   if (g.training_error < 0 || g.training_error > 1) return (*why = "ground training error outside [0, 1]", false);
   if (!(g.low_height_m <= g.max_height_m))  // also NaN and +∞ (max_height_m is finite here)
     return (*why = "ground low band must be below the height threshold (or −∞)", false);
+  const auto& sg = m.segmentation;
+  if (!(sg.k > 0 && sg.k <= 1e6f)) return (*why = "segmentation k must be in (0, 1e6]", false);  // also NaN
+  if (sg.min_size_px < 1 || sg.min_size_px > 1000000) return (*why = "segmentation min_size_px must be in [1, 1e6]", false);
+  if (!std::isnan(sg.training_accuracy) && !(sg.training_accuracy >= 0 && sg.training_accuracy <= 1))
+    return (*why = "segmentation training accuracy outside [0, 1]", false);
   const auto kind = static_cast<int>(m.features.kind);
   if (kind < 0 || kind > static_cast<int>(FeatureSetKind::kExtGeomRemission)) return (*why = "unknown feature set", false);
   if (m.experts.size() > kMaxExperts) return (*why = "too many experts", false);
@@ -390,6 +395,9 @@ std::string encodePayload(const ModelContents& m) {
   w.f32(m.ground.min_normal_cos);
   w.f32(m.ground.training_error);
   w.f32(m.ground.low_height_m);  // version 2
+  w.f32(m.segmentation.k);        // version 3
+  w.u32(m.segmentation.min_size_px);
+  w.f32(m.segmentation.training_accuracy);  // NaN = not tuned
   w.str(m.provenance.created_utc);
   w.str(m.provenance.command);
   w.str(m.provenance.data_summary);
@@ -415,6 +423,11 @@ ModelContents decodePayload(std::string_view payload, const std::string& source,
   // Version 1: the paper's rule. −∞ (no band) is a valid value here, so not r.f32 (finite
   // only); validateContents() refuses NaN, +∞ and a band above the height threshold.
   if (version >= 2) m.ground.low_height_m = std::bit_cast<float>(r.u32("ground.low_height_m"));
+  if (version >= 3) {
+    m.segmentation.k = r.f32("segmentation.k");
+    m.segmentation.min_size_px = r.u32("segmentation.min_size_px");
+    m.segmentation.training_accuracy = std::bit_cast<float>(r.u32("segmentation.training_accuracy"));
+  }
   m.provenance.created_utc = r.str("provenance.created_utc");
   m.provenance.command = r.str("provenance.command");
   m.provenance.data_summary = r.str("provenance.data_summary");
@@ -634,6 +647,7 @@ const ModelContents& Model::contents() const { return impl_->c; }
 const ClassSet& Model::classes() const { return impl_->c.classes; }
 const FeatureSpec& Model::features() const { return impl_->c.features; }
 const GroundSplit& Model::ground() const { return impl_->c.ground; }
+const VoteSegmentation& Model::segmentation() const { return impl_->c.segmentation; }
 const ModelProvenance& Model::provenance() const { return impl_->c.provenance; }
 
 std::size_t Model::numSupportVectors() const {

@@ -39,6 +39,17 @@ struct GroundSplit {
   }
 };
 
+/// The image segmentation of the segment vote (Sec. 6.4; SegmentationOptions' k and
+/// min_size_px). The paper set it "empirically by inspection of segmentation performance on
+/// the original training data"; `semmap train` chooses it on its training frames with images
+/// (docs/training.md). Models of format ≤ 2 carry the former defaults.
+struct VoteSegmentation {
+  float k = 300.0f;
+  std::uint32_t min_size_px = 50;
+  /// Voted meta-class accuracy on the training frames that chose it; NaN = not tuned.
+  float training_accuracy = std::numeric_limits<float>::quiet_NaN();
+};
+
 struct ModelProvenance {
   std::string created_utc;   // ISO 8601
   std::string command;       // the command line that trained it
@@ -113,6 +124,7 @@ struct ModelContents {
   ClassSet classes = ClassSet::defaultSet();
   FeatureSpec features;
   GroundSplit ground;
+  VoteSegmentation segmentation;
   ModelProvenance provenance;
   std::vector<Expert> experts;
 };
@@ -126,7 +138,8 @@ class Model {
   Model(const Model&);
   Model& operator=(const Model&);
 
-  static constexpr std::uint32_t kFormatVersion = 2;  // 2: GroundSplit::low_height_m (1 still reads)
+  /// 2: GroundSplit::low_height_m; 3: VoteSegmentation. Older versions still read.
+  static constexpr std::uint32_t kFormatVersion = 3;
 
   /// Builds a model from trained parts. Throws Error(kInvalidArgument, "model", ...) naming the
   /// first inconsistency (the same checks the file reader applies).
@@ -136,6 +149,7 @@ class Model {
   const ClassSet& classes() const;
   const FeatureSpec& features() const;
   const GroundSplit& ground() const;
+  const VoteSegmentation& segmentation() const;
   const ModelProvenance& provenance() const;
 
   /// Posteriors p(C_i | x) for every leaf class, N × classes().numLeaves(), rows summing to 1.

@@ -18,6 +18,7 @@
 #include "drivers/source_flags.hpp"
 #include "pipeline/appearance.hpp"
 #include "pipeline/error.hpp"
+#include "pipeline/frame_scoring.hpp"
 #include "pipeline/labeller.hpp"
 #include "pipeline/labeller_options.hpp"
 #include "pipeline/metrics.hpp"
@@ -30,83 +31,10 @@
 namespace semmap {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double msSince(Clock::time_point t) { return std::chrono::duration<double, std::milli>(Clock::now() - t).count(); }
-
 Model loadModel(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error(ErrorKind::kNotFound, path, "cannot open model file");
   return Model::read(in, path);
-}
-
-/// One frame's scored points.
-struct ScoredFrame {
-  std::vector<ClassId> truth;
-  Eigen::MatrixXf posterior;
-  std::vector<ClassId> voted;
-  StageTimings timings;
-};
-
-/// Truth of each labelled point: the frame's point label, or the label of the pixel it projects to.
-std::vector<ClassId> truthOfScan(const Frame& frame, const LabelledScan& scan) {
-  std::vector<ClassId> truth(scan.size(), kIgnored);
-  for (std::size_t i = 0; i < scan.size(); ++i) {
-    const std::uint32_t row = scan.source_index[i];
-    if (!frame.point_labels.empty()) {
-      truth[i] = frame.point_labels.at(row);
-    } else if (!frame.pixel_labels.empty() && frame.hasImage()) {
-      const Eigen::Vector3d p = frame.T_camera_lidar * frame.points_lidar.row(row).head<3>().cast<double>().transpose();
-      Eigen::Vector2d uv;
-      if (!frame.camera.project(p, &uv)) continue;
-      const int u = static_cast<int>(std::lround(uv.x())), v = static_cast<int>(std::lround(uv.y()));
-      if (u >= 0 && v >= 0 && u < frame.pixel_labels.cols && v < frame.pixel_labels.rows)
-        truth[i] = ClassId(frame.pixel_labels.at<std::uint8_t>(v, u));
-    }
-  }
-  return truth;
-}
-
-ScoredFrame scoreScan(const Frame& frame, const Labeller& labeller) {
-  LabelledScan scan = labeller.label(frame);
-  return ScoredFrame{truthOfScan(frame, scan), std::move(scan.posterior), std::move(scan.class_id), std::move(scan.timings)};
-}
-
-/// Image without scan: sampled labelled pixels are the points (appearance evidence only), voted
-/// over the image segmentation like the Labeller votes laser points.
-ScoredFrame scoreImage(const Frame& frame, const Model& model, const LabellerOptions& o, const PixelSampleOptions& pixels,
-                       std::uint32_t seed) {
-  ScoredFrame s;
-  std::vector<Eigen::Vector2f> uv;
-  samplePixels(frame.pixel_labels, pixels, seed, &uv, &s.truth);
-  auto t = Clock::now();
-  FeatureMatrix full = FeatureMatrix::Zero(static_cast<Eigen::Index>(uv.size()), feature_col::kFullDims);
-  AppearanceOptions appearance = o.appearance;
-  appearance.compute_descriptor = model.features().needsDescriptor();
-  if (frame.camera.isValid() && frame.camera.K(0, 0) > 0) appearance.focal_px = frame.camera.K(0, 0);
-  computeAppearanceFeatures(frame.image_bgr, uv, {}, appearance, full);
-  s.timings.add("feature_extraction", msSince(t));
-  t = Clock::now();
-  const ImageSegmentation seg = segmentImage(frame.image_bgr, o.segmentation);
-  s.timings.add("image_segmentation", msSince(t));
-  t = Clock::now();
-  s.posterior = model.posteriors(full, Evidence::kAppearanceOnly, {}, o.classify);
-  s.timings.add("classification", msSince(t));
-  t = Clock::now();
-  std::vector<std::int32_t> segment(uv.size());
-  for (std::size_t i = 0; i < uv.size(); ++i) segment[i] = seg.segmentAt(uv[i]);
-  const std::vector<int> pointwise = argmaxRows(s.posterior);
-  s.voted.resize(uv.size());
-  if (o.vote) {
-    const SegmentVote vote = voteBySegment(s.posterior, segment, seg.num_segments);
-    for (std::size_t i = 0; i < uv.size(); ++i) {
-      const int w = segment[i] >= 0 ? vote.winner[static_cast<std::size_t>(segment[i])] : -1;
-      s.voted[i] = ClassId(static_cast<std::uint8_t>(w >= 0 ? w : pointwise[i]));
-    }
-  } else {
-    for (std::size_t i = 0; i < uv.size(); ++i) s.voted[i] = ClassId(static_cast<std::uint8_t>(pointwise[i]));
-  }
-  s.timings.add("vote", msSince(t));
-  return s;
 }
 
 nlohmann::json number(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
@@ -126,6 +54,7 @@ nlohmann::json reportJson(const EvaluationReport& r, const std::string& source, 
   j["frames_without_labels"] = skipped;
   j["points"] = r.points;
   j["ground_error"] = number(r.ground_error);
+  j["voted_ground_error"] = number(r.voted_ground_error);
   j["classes"] = scoresJson(r.voted_leaves);
   j["pointwise"] = scoresJson(r.pointwise_leaves);
   j["meta"] = scoresJson(r.voted_meta);
@@ -175,7 +104,7 @@ void printMatrix(const Eigen::MatrixXd& m, const ViewReport& view, const std::st
 
 void printReport(const EvaluationReport& r, std::ostream& out) {
   out << "frames " << r.frames << ", scored points " << static_cast<std::size_t>(r.points) << "\n";
-  out << "ground / non-ground misclassification: " << pct(r.ground_error) << " %\n";
+  out << "ground / non-ground misclassification: " << pct(r.ground_error) << " % point-wise, " << pct(r.voted_ground_error) << " % voted\n";
   printScores(r.pointwise_leaves, r.voted_leaves, "original classes (Table 6)", out);
   printScores(r.pointwise_meta, r.voted_meta, "meta classes (Table 7)", out);
   printMatrix(r.voted_leaves.byRows(), r.voted_leaves, "voted confusion, rows normalised = precision (Fig. 12 left)", out);
@@ -235,6 +164,8 @@ int runEval(const std::vector<std::string>& args) {
       .option("--per-segment", "N", "classify at most N points per image segment, the vote labels the rest (0 = every point)",
               std::string("0"))
       .flag("--no-vote", "point-wise labels only (voted = point-wise)")
+      .option("--segment-k", "K", "FH k of the vote's image segmentation (default: the model's, chosen in training)")
+      .option("--segment-min", "PX", "smallest segment of the vote's segmentation [px at half scale] (default: the model's)")
       .option("--pixel-stride", "PX", "grid spacing of the scored pixels of label images without scans", std::string("4"))
       .option("--seed", "S", "seed of pixel sampling and ROC folds", std::string("1"));
   addSourceFlags(p);
@@ -254,6 +185,13 @@ int runEval(const std::vector<std::string>& args) {
   LabellerOptions options;
   options.classify.kernel = kernel == "exact" ? ClassifyOptions::Kernel::kExact : ClassifyOptions::Kernel::kFast;
   options.max_classified_per_segment = static_cast<int>(per_segment);
+  if (p.has("--segment-k") || p.has("--segment-min")) {
+    options.segmentation_from_model = false;
+    options.segmentation.k = p.has("--segment-k") ? p.getDouble("--segment-k") : model->segmentation().k;
+    options.segmentation.min_size_px =
+        static_cast<int>(p.has("--segment-min") ? p.getInt("--segment-min") : model->segmentation().min_size_px);
+  }
+  if (std::string why; !options.isValid(&why)) throw cli::UsageError(why);
   options.vote = !p.has("--no-vote");
   const Labeller labeller(model, options);
   PixelSampleOptions pixels;
@@ -279,7 +217,7 @@ int runEval(const std::vector<std::string>& args) {
         const ScoredFrame s = scoreScan(frame, labeller);
         evaluation.addFrame(s.truth, s.posterior, s.voted, s.timings);
       } else if (frame.hasImage()) {
-        const ScoredFrame s = scoreImage(frame, *model, options, pixels, seed + static_cast<std::uint32_t>(f));
+        const ScoredFrame s = scoreImage(frame, *model, labeller.options(), pixels, seed + static_cast<std::uint32_t>(f));
         evaluation.addFrame(s.truth, s.posterior, s.voted, s.timings);
       } else {
         ++skipped;

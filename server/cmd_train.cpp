@@ -8,6 +8,7 @@
 #include <cmath>
 #include <iomanip>
 #include <iostream>
+#include <memory>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -17,6 +18,7 @@
 #include "pipeline/error.hpp"
 #include "pipeline/labeller_options.hpp"
 #include "pipeline/training.hpp"
+#include "pipeline/vote_tuning.hpp"
 #include "server/cli.hpp"
 #include "server/version.hpp"
 
@@ -77,6 +79,45 @@ void addSource(const std::string& argument, bool supplementary, const OpenOption
   progress.finish();
 }
 
+/// Chooses the segment vote's image segmentation (VoteTuner) on the selected frames of
+/// `arguments` that have images and labels; prints the grid. Untuned (the former defaults) when
+/// none has both.
+VoteSegmentation tuneVote(const std::shared_ptr<const Model>& model, const std::vector<std::string>& arguments,
+                          const OpenOptions& open_options, std::uint32_t seed, std::ostream& log) {
+  VoteTuningOptions options;
+  options.seed = seed;
+  VoteTuner tuner(model, LabellerOptions{}, options);
+  for (const auto& argument : arguments) {
+    const DataSelection selection = DataSelection::parse(argument);
+    const auto source = openSource(selection.path, open_options);
+    const SourceInfo info = source->info();
+    if (!info.has_images || !(info.has_point_labels || info.has_pixel_labels)) continue;
+    const auto frames = selection.frames(source->size());
+    cli::Progress progress("choosing the vote segmentation on " + info.format, frames.size());
+    for (std::size_t f : frames) {
+      tuner.add(source->frame(f), f);
+      progress.tick();
+    }
+    progress.finish();
+  }
+  const VoteSegmentation best = tuner.best();
+  if (tuner.frames() == 0) {
+    log << "vote segmentation: no training frame has an image and labels; keeping k " << best.k << ", min size "
+        << best.min_size_px << " px\n";
+    return best;
+  }
+  log << std::fixed << std::setprecision(2) << "vote segmentation on " << tuner.frames() << " frames, "
+      << static_cast<std::size_t>(tuner.points()) << " points (meta-class accuracy; point-wise " << 100.0 * tuner.pointwiseAccuracy()
+      << " %; chosen: the coarsest within " << 100.0 * options.tolerance << " points of the best):\n     k  min px  voted %\n";
+  for (const auto& c : tuner.candidates()) {
+    char line[96];
+    std::snprintf(line, sizeof line, "  %5.0f  %6d  %6.2f%s\n", static_cast<double>(c.k), c.min_size_px, 100.0 * c.voted_accuracy,
+                  c.k == best.k && c.min_size_px == static_cast<int>(best.min_size_px) ? "  <- chosen" : "");
+    log << line;
+  }
+  return best;
+}
+
 void printReport(const TrainingReport& report, const Model& model, std::ostream& out) {
   const auto& g = report.ground;
   out << std::fixed << std::setprecision(3) << "ground split: height < " << g.split.max_height_m << " m and normal cos > "
@@ -95,6 +136,10 @@ void printReport(const TrainingReport& report, const Model& model, std::ostream&
     out << line;
   }
   for (const auto& n : report.notes) out << "note: " << n << "\n";
+  const VoteSegmentation& v = model.segmentation();
+  out << "vote segmentation: k " << v.k << ", min size " << v.min_size_px << " px";
+  if (std::isnan(v.training_accuracy)) out << " (not tuned)\n";
+  else out << " (voted meta-class accuracy " << 100.0 * v.training_accuracy << " % on the training frames with images)\n";
   out << "model: " << model.contents().experts.size() << " experts, " << model.numSupportVectors() << " support vectors (exact), "
       << model.numFastCentres() << " reduced-set centres (fast)\n";
 }
@@ -116,6 +161,7 @@ int runTrain(const std::vector<std::string>& raw_args) {
       .option("--centres", "N", "reduced-set centres per expert for the fast kernel (0 = exact basis in float)", std::string("512"))
       .flag("--no-full-expert", "never train the full expert (geometry x appearance only)")
       .flag("--paper-ground-split", "the paper's two ground thresholds only (no low band for kerbs and steps)")
+      .flag("--no-vote-tuning", "keep the vote's former segmentation (k 300, 50 px) instead of choosing it on the training frames")
       .option("--threads", "N", "classifiers trained concurrently", std::string("2"))
       .option("--seed", "S", "seed of every random choice (sampling, folds, reservoirs)", std::string("1"));
   addSourceFlags(p);
@@ -167,12 +213,21 @@ int runTrain(const std::vector<std::string>& raw_args) {
   std::unique_ptr<cli::Progress> bar;
   TrainingReport report;
   const auto start = std::chrono::steady_clock::now();
-  const Model model = trainModel(set, options, [&](const TrainingProgress& tp) {
+  Model model = trainModel(set, options, [&](const TrainingProgress& tp) {
     if (tp.total == 0) return;
     if (!bar) bar = std::make_unique<cli::Progress>("training classifiers", tp.total);
     bar->set(tp.done);
   }, &report);
   if (bar) bar->finish();
+  if (!p.has("--no-vote-tuning")) {
+    // The vote's segmentation, on the --data frames with images (else the supplements').
+    auto trained = std::make_shared<const Model>(std::move(model));
+    VoteSegmentation vote = tuneVote(trained, data, open_options, options.seed, std::cerr);
+    if (std::isnan(vote.training_accuracy)) vote = tuneVote(trained, supplements, open_options, options.seed, std::cerr);
+    ModelContents contents = trained->contents();
+    contents.segmentation = vote;
+    model = Model::fromContents(std::move(contents));
+  }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
   // Write next to the target and rename, so an interrupted run never leaves half a model.

@@ -4,6 +4,8 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <array>
+#include <cmath>
 #include <fstream>
 #include <limits>
 #include <map>
@@ -14,8 +16,10 @@
 #include "drivers/source.hpp"
 #include "pipeline/error.hpp"
 #include "pipeline/labeller_options.hpp"
+#include "pipeline/metrics.hpp"
 #include "pipeline/projection.hpp"
 #include "pipeline/training.hpp"
+#include "pipeline/vote_tuning.hpp"
 #include "tests/common/test_data.hpp"
 
 namespace semmap {
@@ -303,6 +307,103 @@ TEST(Labeller, ShippedKittiSampleLabelsOnlyInFrustumPoints) {
   const std::string drive = test::sourceDir() + "/data/sample/kitti-raw/2011_09_26/2011_09_26_drive_0052_sync";
   if (!std::ifstream(drive + "/velodyne_points/data/0000000000.bin")) GTEST_SKIP() << "no shipped sample at " << drive;
   labelRealKittiFrame(drive);
+}
+
+
+// ---- the vote's segmentation: from the model, chosen on training frames ------------------------
+
+std::shared_ptr<const Model> withSegmentation(float k, std::uint32_t min_size_px) {
+  ModelContents c = syntheticModel()->contents();
+  c.segmentation = VoteSegmentation{k, min_size_px, 0.5f};
+  return std::make_shared<const Model>(Model::fromContents(std::move(c)));
+}
+
+int numSegments(const LabelledScan& scan) {
+  return scan.segment_id.empty() ? 0 : *std::max_element(scan.segment_id.begin(), scan.segment_id.end()) + 1;
+}
+
+TEST(Labeller, VotesOverTheModelsSegmentationUnlessToldOtherwise) {
+  const auto fine = withSegmentation(20.0f, 5), coarse = withSegmentation(5000.0f, 200);
+  EXPECT_EQ(Labeller(fine).options().segmentation.k, 20.0);
+  EXPECT_EQ(Labeller(fine).options().segmentation.min_size_px, 5);
+  const Frame frame = syntheticFrame(7);
+  EXPECT_GT(numSegments(Labeller(fine).label(frame)), numSegments(Labeller(coarse).label(frame)));
+  LabellerOptions own;
+  own.segmentation_from_model = false;
+  own.segmentation.k = 5000.0;
+  own.segmentation.min_size_px = 200;
+  EXPECT_EQ(Labeller(fine, own).options().segmentation.k, 5000.0);
+  EXPECT_EQ(numSegments(Labeller(fine, own).label(frame)), numSegments(Labeller(coarse).label(frame)));
+}
+
+/// The image of a synthetic frame with per-pixel labels (ray-cast) and no scan, like CamVid.
+Frame labelledImageOnly(std::uint32_t seed) {
+  Frame f = syntheticFrame(seed);
+  f.pixel_labels = cv::Mat(f.camera.height, f.camera.width, CV_8U, cv::Scalar(kIgnored.value));
+  const Eigen::Isometry3d T_lidar_camera = f.T_camera_lidar.inverse();
+  for (int v = 0; v < f.camera.height; ++v)
+    for (int u = 0; u < f.camera.width; ++u) {
+      const auto hit = castRay(T_lidar_camera.translation(), T_lidar_camera.linear() * f.camera.unproject({u, v}, 1.0));
+      if (hit) f.pixel_labels.at<std::uint8_t>(v, u) = surfaceAt(*hit)->cls.value;
+    }
+  f.points_lidar.resize(0, 4);
+  f.point_labels.clear();
+  return f;
+}
+
+/// Voted meta-class accuracy of one candidate, computed independently through the Labeller.
+double votedAccuracy(const Frame& frame, float k, int min_size_px) {
+  LabellerOptions o;
+  o.segmentation_from_model = false;
+  o.segmentation.k = k;
+  o.segmentation.min_size_px = min_size_px;
+  const LabelledScan scan = Labeller(syntheticModel(), o).label(frame);
+  ConfusionTally tally(classes());
+  for (std::size_t i = 0; i < scan.size(); ++i) tally.add(frame.point_labels[scan.source_index[i]], scan.class_id[i]);
+  return scoreView(tally, ClassView::kMeta).accuracy();
+}
+
+TEST(VoteTuner, ScoresEveryCandidateAndChoosesTheCoarsestWithinTolerance) {
+  VoteTuningOptions options;
+  options.k = {3000, 20, 300};  // sorted by the tuner
+  options.min_size_px = {20};
+  options.tolerance = 0.0;
+  VoteTuner tuner(syntheticModel(), LabellerOptions{}, options);
+  Frame no_image = syntheticFrame(8);
+  no_image.image_bgr = cv::Mat();
+  EXPECT_FALSE(tuner.add(no_image, 0));
+  Frame no_labels = syntheticFrame(8);
+  no_labels.point_labels.clear();
+  EXPECT_FALSE(tuner.add(no_labels, 0));
+  EXPECT_EQ(tuner.frames(), 0u);
+  EXPECT_TRUE(std::isnan(tuner.best().training_accuracy));  // nothing scored: untuned defaults
+  EXPECT_EQ(tuner.best().k, VoteSegmentation{}.k);
+
+  const Frame frame = syntheticFrame(7);
+  ASSERT_TRUE(tuner.add(frame, 7));
+  const auto candidates = tuner.candidates();
+  ASSERT_EQ(candidates.size(), 3u);
+  double top = 0;
+  for (std::size_t c = 0; c < candidates.size(); ++c) {
+    EXPECT_EQ(candidates[c].k, (std::array<float, 3>{20, 300, 3000}[c]));
+    EXPECT_NEAR(candidates[c].voted_accuracy, votedAccuracy(frame, candidates[c].k, 20), 1e-12) << candidates[c].k;
+    top = std::max(top, candidates[c].voted_accuracy);
+  }
+  EXPECT_EQ(tuner.best().training_accuracy, static_cast<float>(top));
+
+  // A labelled image without scan counts its sampled pixels.
+  const double points = tuner.points();
+  ASSERT_TRUE(tuner.add(labelledImageOnly(9), 9));
+  EXPECT_GT(tuner.points(), points + 100);
+  EXPECT_EQ(tuner.frames(), 2u);
+
+  // Any loss allowed: the coarsest candidate wins.
+  options.tolerance = 0.99;
+  VoteTuner lenient(syntheticModel(), LabellerOptions{}, options);
+  lenient.add(frame, 7);
+  EXPECT_EQ(lenient.best().k, 3000.0f);
+  options.k.clear();
+  EXPECT_THROW(VoteTuner(syntheticModel(), LabellerOptions{}, options), Error);
 }
 
 }  // namespace

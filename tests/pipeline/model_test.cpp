@@ -358,33 +358,36 @@ TEST(ModelFile, HeaderChecks) {
   expectCorrupt(bad, "huge payload size");
 }
 
-/// The same model as version 1 wrote it: no ground.low_height_m after ground.training_error.
-std::string asVersionOne(const std::string& v2) {
+/// The same model as an older format wrote it: version 2 has no vote segmentation (12 bytes
+/// after ground.low_height_m), version 1 neither ground.low_height_m (after ground.training_error).
+std::string asVersion(const std::string& v3, std::uint32_t version) {
   const auto u32At = [&](std::size_t at) {
     std::uint32_t v = 0;
-    for (int i = 0; i < 4; ++i) v |= static_cast<std::uint32_t>(static_cast<unsigned char>(v2[at + static_cast<std::size_t>(i)])) << (8 * i);
+    for (int i = 0; i < 4; ++i) v |= static_cast<std::uint32_t>(static_cast<unsigned char>(v3[at + static_cast<std::size_t>(i)])) << (8 * i);
     return v;
   };
   const auto putU32 = [](std::string& b, std::size_t at, std::uint32_t v) {
     for (int i = 0; i < 4; ++i) b[at + static_cast<std::size_t>(i)] = static_cast<char>(v >> (8 * i));
   };
-  std::string payload = v2.substr(model_file::kHeaderSize);
+  std::string payload = v3.substr(model_file::kHeaderSize);
   const std::size_t low_at = 4 + u32At(model_file::kHeaderSize) + 1 + 3 * 4;  // class set, kind, three f32
-  payload.erase(low_at, 4);
-  std::string v1 = v2.substr(0, model_file::kHeaderSize) + payload;
-  putU32(v1, 8, 1);  // version
-  for (int i = 0; i < 8; ++i) v1[12 + static_cast<std::size_t>(i)] = static_cast<char>(static_cast<std::uint64_t>(payload.size()) >> (8 * i));
-  putU32(v1, 20, crc32(payload));
-  return v1;
+  payload.erase(low_at + 4, 12);                 // segmentation k, min size, training accuracy
+  if (version < 2) payload.erase(low_at, 4);
+  std::string old = v3.substr(0, model_file::kHeaderSize) + payload;
+  putU32(old, 8, version);
+  for (int i = 0; i < 8; ++i) old[12 + static_cast<std::size_t>(i)] = static_cast<char>(static_cast<std::uint64_t>(payload.size()) >> (8 * i));
+  putU32(old, 20, crc32(payload));
+  return old;
 }
 
 TEST(ModelFile, VersionOneFilesStillReadWithThePapersGroundRule) {
   ModelContents c = syntheticModel().contents();
   c.ground.low_height_m = 0.05f;
   const Model with_band = Model::fromContents(c);
-  const std::string v2 = bytesOf(with_band);
-  EXPECT_EQ(readBytes(v2).ground().low_height_m, 0.05f);
-  const Model v1 = readBytes(asVersionOne(v2));
+  const std::string v3 = bytesOf(with_band);
+  EXPECT_EQ(readBytes(v3).ground().low_height_m, 0.05f);
+  EXPECT_EQ(readBytes(asVersion(v3, 2)).ground().low_height_m, 0.05f);
+  const Model v1 = readBytes(asVersion(v3, 1));
   EXPECT_TRUE(std::isinf(v1.ground().low_height_m) && v1.ground().low_height_m < 0);
   EXPECT_EQ(v1.ground().max_height_m, with_band.ground().max_height_m);
   EXPECT_EQ(v1.numSupportVectors(), with_band.numSupportVectors());
@@ -398,6 +401,35 @@ TEST(ModelFile, GroundLowBandMustLieBelowTheHeightThreshold) {
     ModelContents c = syntheticModel().contents();
     c.ground.low_height_m = bad;  // max_height_m is 0.25
     EXPECT_THROW(Model::fromContents(c), Error) << bad;
+  }
+}
+
+TEST(ModelFile, VoteSegmentationRoundTripsAndOlderFilesGetTheFormerDefaults) {
+  ModelContents c = syntheticModel().contents();
+  c.segmentation = VoteSegmentation{50.0f, 20, 0.854f};
+  const std::string v3 = bytesOf(Model::fromContents(c));
+  const Model back = readBytes(v3);
+  EXPECT_EQ(back.segmentation().k, 50.0f);
+  EXPECT_EQ(back.segmentation().min_size_px, 20u);
+  EXPECT_EQ(back.segmentation().training_accuracy, 0.854f);
+  for (std::uint32_t version : {1u, 2u}) {
+    const Model old = readBytes(asVersion(v3, version));
+    EXPECT_EQ(old.segmentation().k, 300.0f) << version;  // the segmentation every model used before
+    EXPECT_EQ(old.segmentation().min_size_px, 50u) << version;
+    EXPECT_TRUE(std::isnan(old.segmentation().training_accuracy)) << version;
+  }
+  // An untuned model (NaN accuracy) round-trips too.
+  EXPECT_TRUE(std::isnan(readBytes(bytesOf(syntheticModel())).segmentation().training_accuracy));
+}
+
+TEST(ModelFile, HostileVoteSegmentationIsRefused) {
+  for (const VoteSegmentation bad : {VoteSegmentation{0.0f, 50, 0.5f}, VoteSegmentation{std::nanf(""), 50, 0.5f},
+                                     VoteSegmentation{std::numeric_limits<float>::infinity(), 50, 0.5f},
+                                     VoteSegmentation{300.0f, 0, 0.5f}, VoteSegmentation{300.0f, 0xFFFFFFFFu, 0.5f},
+                                     VoteSegmentation{300.0f, 50, 1.5f}, VoteSegmentation{300.0f, 50, -0.1f}}) {
+    ModelContents c = syntheticModel().contents();
+    c.segmentation = bad;
+    EXPECT_THROW(Model::fromContents(c), Error) << bad.k << " " << bad.min_size_px << " " << bad.training_accuracy;
   }
 }
 

@@ -58,6 +58,10 @@ void compareWithBaseline(const nlohmann::json& now, const nlohmann::json& base, 
   EXPECT_EQ(now.at("frames"), base.at("frames")) << what;
   const double ge_now = now.at("ground_error").get<double>(), ge_base = base.at("ground_error").get<double>();
   EXPECT_LE(ge_now, ge_base + tol) << what << ": ground / non-ground error rose";
+  if (base.contains("voted_ground_error")) {
+    EXPECT_LE(now.at("voted_ground_error").get<double>(), base.at("voted_ground_error").get<double>() + tol)
+        << what << ": voted ground / non-ground error rose";
+  }
   for (const char* table : {"classes", "pointwise", "meta"}) {
     for (const auto& [name, b] : base.at(table).items()) {
       if (b.at("support").get<double>() < min_support) continue;
