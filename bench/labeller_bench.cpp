@@ -144,7 +144,8 @@ void BM_PrepareAppearanceImage(benchmark::State& state) {
 }
 BENCHMARK(BM_PrepareAppearanceImage)->Unit(benchmark::kMillisecond);
 
-/// Appearance features of every POI; arg 1 adds the SIFT texture descriptor.
+/// Appearance features of every POI; arg 1 adds the SIFT texture descriptor, arg 2 the
+/// gradient-orientation histogram.
 void BM_AppearanceOfAllPoi(benchmark::State& state) {
   SEMMAP_NEED_FRAME(state);
   const ProjectedPoints poi =
@@ -152,7 +153,9 @@ void BM_AppearanceOfAllPoi(benchmark::State& state) {
   const AppearanceImage image = prepareAppearanceImage(frame->image_bgr);
   AppearanceOptions options = kDefaults.appearance;
   options.focal_px = frame->camera.K(0, 0);
-  options.compute_descriptor = state.range(0) != 0;
+  options.descriptor = state.range(0) == 1   ? TextureDescriptor::kSift
+                       : state.range(0) == 2 ? TextureDescriptor::kGradientHistogram
+                                             : TextureDescriptor::kNone;
   FeatureMatrix full(static_cast<Eigen::Index>(poi.size()), feature_col::kFullDims);
   for (auto _ : state) {
     computeAppearanceFeatures(image, poi.uv_px, poi.depth_m, options, full);
@@ -160,7 +163,7 @@ void BM_AppearanceOfAllPoi(benchmark::State& state) {
   }
   state.counters["poi"] = static_cast<double>(poi.size());
 }
-BENCHMARK(BM_AppearanceOfAllPoi)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_AppearanceOfAllPoi)->Arg(0)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
 
 /// Felzenszwalb-Huttenlocher of the whole image at scale arg0/100; arg1 0: semmap's
 /// implementation (default), 1: OpenCV's GraphSegmentation (the reference), same run.

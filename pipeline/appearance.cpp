@@ -116,8 +116,8 @@ void pooledSift(const float* sift128, float* out32) {
   }
 }
 
-void computeDescriptors(const AppearanceImage& img, const std::vector<Eigen::Vector2f>& uv_px,
-                        const std::vector<float>& depth_m, const AppearanceOptions& o, FeatureMatrix& full) {
+void siftDescriptors(const AppearanceImage& img, const std::vector<Eigen::Vector2f>& uv_px, const std::vector<float>& depth_m,
+                     const AppearanceOptions& o, FeatureMatrix& full) {
   std::vector<cv::KeyPoint> keypoints;
   keypoints.reserve(uv_px.size());
   for (std::size_t i = 0; i < uv_px.size(); ++i) {
@@ -132,6 +132,134 @@ void computeDescriptors(const AppearanceImage& img, const std::vector<Eigen::Vec
   for (int k = 0; k < descriptors.rows; ++k) {
     const auto row = static_cast<Eigen::Index>(keypoints[static_cast<std::size_t>(k)].class_id);
     pooledSift(descriptors.ptr<float>(k), &full(row, kDescriptor));
+  }
+}
+
+/// Square window [u0, u1) × [v0, v1) of a point's descriptor, unclipped [px].
+struct DescriptorWindow {
+  int u0, v0, u1, v1;
+};
+
+DescriptorWindow descriptorWindow(const Eigen::Vector2f& uv, float depth, const AppearanceOptions& o) {
+  const int half = std::max(1, static_cast<int>(std::lround(3.0f * descriptorSizePx(depth, o))));  // 6 × size wide
+  const int cu = static_cast<int>(std::lround(uv.x())), cv_ = static_cast<int>(std::lround(uv.y()));
+  return {cu - half, cv_ - half, cu + half, cv_ + half};
+}
+
+/// Per (gx, gy) ∈ [−255, 255]² of central differences: the two orientation bins a gradient
+/// votes for and its integer weights (magnitude × 8, split linearly by angle), built once, so
+/// the per-pixel loop does no trigonometry.
+struct GradientTable {
+  static constexpr int kRange = 511;
+  std::vector<std::uint32_t> weights;  // w0 | w1 << 16
+  std::vector<std::uint8_t> bin;       // b0; the other bin is (b0 + 1) mod 8
+  GradientTable() : weights(static_cast<std::size_t>(kRange) * kRange), bin(weights.size()) {
+    for (int gx = -255; gx <= 255; ++gx)
+      for (int gy = -255; gy <= 255; ++gy) {
+        const std::size_t at = static_cast<std::size_t>(gx + 255) * kRange + static_cast<std::size_t>(gy + 255);
+        if (gx == 0 && gy == 0) continue;
+        const double magnitude = 8.0 * std::sqrt(static_cast<double>(gx * gx + gy * gy));
+        double angle = std::atan2(static_cast<double>(gy), static_cast<double>(gx));
+        if (angle < 0) angle += 2 * kPi;
+        const double position = angle * 8 / (2 * kPi);  // bin centres at integers
+        const auto m = static_cast<std::uint32_t>(std::lround(magnitude));
+        const auto w1 = std::min(m, static_cast<std::uint32_t>(std::lround(magnitude * (position - std::floor(position)))));
+        weights[at] = (m - w1) | (w1 << 16);
+        bin[at] = static_cast<std::uint8_t>(static_cast<int>(position) % 8);
+      }
+  }
+};
+
+const GradientTable& gradientTable() {
+  static const GradientTable t;
+  return t;
+}
+
+/// Gradient-orientation histograms (appearance.hpp, kGradientHistogram). Weights are integers
+/// (magnitude × 8, split between two bins), summed in uint32 integral images: a window's sum
+/// (≤ 192² px × 2,900 < 2³²) comes out exact from wrapped differences.
+void gradientHistogramDescriptors(const AppearanceImage& img, const std::vector<Eigen::Vector2f>& uv_px,
+                                  const std::vector<float>& depth_m, const AppearanceOptions& o, FeatureMatrix& full) {
+  constexpr int kOrientations = 8;
+  if (uv_px.empty()) return;
+  const int W = img.width(), H = img.height();
+  std::vector<DescriptorWindow> windows(uv_px.size());
+  // The region every window reaches, clipped to the image.
+  int ru0 = W, rv0 = H, ru1 = 0, rv1 = 0;
+  for (std::size_t i = 0; i < uv_px.size(); ++i) {
+    windows[i] = descriptorWindow(uv_px[i], depth_m.empty() ? -1.0f : depth_m[i], o);
+    ru0 = std::min(ru0, windows[i].u0);
+    rv0 = std::min(rv0, windows[i].v0);
+    ru1 = std::max(ru1, windows[i].u1);
+    rv1 = std::max(rv1, windows[i].v1);
+  }
+  ru0 = std::clamp(ru0, 0, W);
+  rv0 = std::clamp(rv0, 0, H);
+  ru1 = std::clamp(ru1, 0, W);
+  rv1 = std::clamp(rv1, 0, H);
+  const int rw = ru1 - ru0, rh = rv1 - rv0;
+  if (rw <= 0 || rh <= 0) return;
+  // integral[(v + 1) · (rw + 1) + (u + 1)][bin] = Σ over [ru0, ru0 + u] × [rv0, rv0 + v] of the weights.
+  const std::size_t stride = static_cast<std::size_t>(rw + 1) * kOrientations;
+  std::vector<std::uint32_t> integral(static_cast<std::size_t>(rh + 1) * stride, 0u);
+  std::array<std::uint32_t, kOrientations> row_sum{};
+  const GradientTable& table = gradientTable();
+  for (int v = 0; v < rh; ++v) {
+    const int y = rv0 + v;
+    const std::uint8_t* row = img.gray.ptr<std::uint8_t>(y);
+    const std::uint8_t* up = img.gray.ptr<std::uint8_t>(std::max(0, y - 1));
+    const std::uint8_t* down = img.gray.ptr<std::uint8_t>(std::min(H - 1, y + 1));
+    row_sum.fill(0u);
+    std::uint32_t* out = integral.data() + static_cast<std::size_t>(v + 1) * stride;
+    const std::uint32_t* above = out - stride;
+    for (int u = 0; u < rw; ++u) {
+      const int x = ru0 + u;
+      const int gx = static_cast<int>(row[std::min(W - 1, x + 1)]) - static_cast<int>(row[std::max(0, x - 1)]);
+      const int gy = static_cast<int>(down[x]) - static_cast<int>(up[x]);
+      const std::size_t at = static_cast<std::size_t>(gx + 255) * GradientTable::kRange + static_cast<std::size_t>(gy + 255);
+      const std::uint32_t w = table.weights[at];
+      const std::uint8_t b0 = table.bin[at];
+      row_sum[b0] += w & 0xFFFFu;
+      row_sum[(b0 + 1u) & 7u] += w >> 16;
+      std::uint32_t* cell = out + static_cast<std::size_t>(u + 1) * kOrientations;
+      const std::uint32_t* cell_above = above + static_cast<std::size_t>(u + 1) * kOrientations;
+      for (int b = 0; b < kOrientations; ++b) cell[b] = cell_above[b] + row_sum[static_cast<std::size_t>(b)];
+    }
+  }
+  // Box sums over [a0, a1) × [b0, b1) in region coordinates (clipped), wrapped arithmetic.
+  auto box = [&](int a0, int b0, int a1, int b1, int bin) -> std::uint32_t {
+    a0 = std::clamp(a0 - ru0, 0, rw);
+    a1 = std::clamp(a1 - ru0, 0, rw);
+    b0 = std::clamp(b0 - rv0, 0, rh);
+    b1 = std::clamp(b1 - rv0, 0, rh);
+    if (a1 <= a0 || b1 <= b0) return 0u;
+    const auto at = [&](int a, int b) { return integral[static_cast<std::size_t>(b) * stride + static_cast<std::size_t>(a) * kOrientations + static_cast<std::size_t>(bin)]; };
+    return at(a1, b1) - at(a0, b1) - at(a1, b0) + at(a0, b0);
+  };
+  std::array<float, kDescriptorDims> d{};
+  for (std::size_t i = 0; i < uv_px.size(); ++i) {
+    const DescriptorWindow& w = windows[i];
+    const int um = (w.u0 + w.u1) / 2, vm = (w.v0 + w.v1) / 2;
+    const std::array<int, 3> us{w.u0, um, w.u1}, vs{w.v0, vm, w.v1};
+    float norm = 0;
+    for (int r = 0; r < 2; ++r)
+      for (int c = 0; c < 2; ++c)
+        for (int b = 0; b < kOrientations; ++b) {
+          const float value = static_cast<float>(box(us[static_cast<std::size_t>(c)], vs[static_cast<std::size_t>(r)],
+                                                     us[static_cast<std::size_t>(c + 1)], vs[static_cast<std::size_t>(r + 1)], b));
+          d[static_cast<std::size_t>((r * 2 + c) * kOrientations + b)] = value;
+          norm += value * value;
+        }
+    if (norm <= 0) continue;  // flat patch: stays zero
+    // L2-normalise, clip at 0.2 (SIFT's damping of single strong edges), renormalise.
+    float inv = 1.0f / std::sqrt(norm), norm2 = 0;
+    for (float& v : d) {
+      v = std::min(v * inv, 0.2f);
+      norm2 += v * v;
+    }
+    inv = 1.0f / std::sqrt(norm2);
+    const auto row = static_cast<Eigen::Index>(i);
+    for (int k = 0; k < kDescriptorDims; ++k) full(row, kDescriptor + k) = d[static_cast<std::size_t>(k)] * inv;
   }
 }
 
@@ -199,7 +327,8 @@ void computeAppearanceFeatures(const AppearanceImage& image, const std::vector<E
     writeWindow(accumulateWindow(image, cu, cv_, half, min_sat, min_val), row, full);
   }
   full.block(0, kDescriptor, full.rows(), kDescriptorDims).setZero();
-  if (options.compute_descriptor) computeDescriptors(image, uv_px, depth_m, options, full);
+  if (options.descriptor == TextureDescriptor::kSift) siftDescriptors(image, uv_px, depth_m, options, full);
+  if (options.descriptor == TextureDescriptor::kGradientHistogram) gradientHistogramDescriptors(image, uv_px, depth_m, options, full);
 }
 
 void computeAppearanceFeatures(const cv::Mat& image_bgr, const std::vector<Eigen::Vector2f>& uv_px,

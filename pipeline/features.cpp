@@ -11,12 +11,14 @@ struct NamedSet {
 };
 
 // Table 3's names as the CLI and the model file spell them.
-constexpr std::array<NamedSet, 5> kSets{{
+constexpr std::array<NamedSet, 7> kSets{{
     {FeatureSetKind::kMinimal, "minimal"},
     {FeatureSetKind::kIcra07, "icra07"},
     {FeatureSetKind::kExtGeom, "extgeom"},
     {FeatureSetKind::kExtGeomTexture, "extgeom-texture"},
     {FeatureSetKind::kExtGeomRemission, "extgeom-remission"},
+    {FeatureSetKind::kExtGeomHog, "extgeom-hog"},
+    {FeatureSetKind::kExtGeomHogRemission, "extgeom-hog-remission"},
 }};
 
 void appendRange(std::vector<int>& cols, int first, int count) {
@@ -37,10 +39,19 @@ std::string FeatureSpec::name() const {
   return "unknown";
 }
 
+TextureDescriptor FeatureSpec::descriptor() const {
+  switch (kind) {
+    case FeatureSetKind::kExtGeomTexture: return TextureDescriptor::kSift;
+    case FeatureSetKind::kExtGeomHog:
+    case FeatureSetKind::kExtGeomHogRemission: return TextureDescriptor::kGradientHistogram;
+    default: return TextureDescriptor::kNone;
+  }
+}
+
 std::vector<int> FeatureSpec::columns() const {
   using namespace feature_col;
-  const bool ext_geometry = kind == FeatureSetKind::kExtGeom || kind == FeatureSetKind::kExtGeomTexture ||
-                            kind == FeatureSetKind::kExtGeomRemission;
+  const bool ext_geometry = kind != FeatureSetKind::kMinimal && kind != FeatureSetKind::kIcra07;
+  const bool remission = kind == FeatureSetKind::kExtGeomRemission || kind == FeatureSetKind::kExtGeomHogRemission;
   // Ascending column order, so every set is a sub-sequence of the full record.
   std::vector<int> cols{kNormalCos};
   if (ext_geometry) cols.insert(cols.end(), {kPlaneFit, kPatchSize, kHeight});
@@ -48,8 +59,8 @@ std::vector<int> FeatureSpec::columns() const {
   appendRange(cols, kHueHist, kBins);
   appendRange(cols, kSatHist, kBins);
   if (kind == FeatureSetKind::kIcra07) cols.insert(cols.end(), {kHueStd, kSatStd});
-  if (kind == FeatureSetKind::kExtGeomTexture) appendRange(cols, kDescriptor, kDescriptorDims);
-  if (kind == FeatureSetKind::kExtGeomRemission) cols.push_back(kRemission);
+  if (descriptor() != TextureDescriptor::kNone) appendRange(cols, kDescriptor, kDescriptorDims);
+  if (remission) cols.push_back(kRemission);
   return cols;
 }
 

@@ -5,6 +5,7 @@
 // Keeping one layout lets one extraction serve every feature set, and lets the model file
 // name its feature set instead of storing column lists.
 #include <Eigen/Core>
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
@@ -23,7 +24,7 @@ inline constexpr int kHueHist = 6;      // 15 bins (15×15 px window), sum = chr
 inline constexpr int kSatHist = 21;     // 15 bins, normalised to sum 1
 inline constexpr int kHueStd = 36;      // standard deviation of hue in the window, [0,1] scale
 inline constexpr int kSatStd = 37;      // standard deviation of saturation, [0,1] scale
-inline constexpr int kDescriptor = 38;  // texture descriptor: SIFT pooled to 2×2×8, L2-normalised (appearance.hpp)
+inline constexpr int kDescriptor = 38;  // texture descriptor, 2×2 cells × 8 orientations, L2-normalised (appearance.hpp)
 inline constexpr int kDescriptorDims = 32;
 /// Lidar remission (intensity) of the point, [0,1] (not in the paper: Table 3 has no laser
 /// intensity; `extgeom-remission` adds it to the geometry the scan alone gives).
@@ -32,11 +33,17 @@ inline constexpr int kFullDims = kRemission + 1;
 inline constexpr int kBins = 15;
 }  // namespace feature_col
 
-enum class FeatureSetKind { kMinimal, kIcra07, kExtGeom, kExtGeomTexture, kExtGeomRemission };
+enum class FeatureSetKind { kMinimal, kIcra07, kExtGeom, kExtGeomTexture, kExtGeomRemission, kExtGeomHog, kExtGeomHogRemission };
+
+/// The texture descriptor a feature set uses (appearance.hpp): SIFT (features2d), or semmap's
+/// gradient-orientation histogram in the same 2×2×8 layout from integral images, whose cost
+/// does not grow with the window.
+enum class TextureDescriptor : std::uint8_t { kNone, kSift, kGradientHistogram };
 
 /// A feature set of Table 3: minimal (33 dims), icra07 (35), extgeom (36),
-/// extgeom-texture (36 + descriptor); and extgeom-remission (37: extgeom + lidar remission),
-/// which is semmap's, not the paper's.
+/// extgeom-texture (36 + 32 SIFT descriptor dims); and semmap's, not the paper's:
+/// extgeom-remission (37: extgeom + lidar remission), extgeom-hog (36 + 32 gradient-histogram
+/// dims) and extgeom-hog-remission (69: both).
 struct FeatureSpec {
   FeatureSetKind kind = FeatureSetKind::kExtGeom;
 
@@ -45,7 +52,8 @@ struct FeatureSpec {
   /// Columns of the full record that this set uses, in order.
   std::vector<int> columns() const;
   int dims() const { return static_cast<int>(columns().size()); }
-  bool needsDescriptor() const { return kind == FeatureSetKind::kExtGeomTexture; }
+  TextureDescriptor descriptor() const;
+  bool needsDescriptor() const { return descriptor() != TextureDescriptor::kNone; }
   /// Columns that need the image (appearance + image position).
   static bool isAppearanceColumn(int col) { return col >= feature_col::kImageX && col != feature_col::kRemission; }
 };

@@ -46,7 +46,7 @@ ScoredImage scoreImagePointwise(const Frame& frame, const Model& model, const La
   auto t = Clock::now();
   FeatureMatrix full = FeatureMatrix::Zero(static_cast<Eigen::Index>(s.uv.size()), feature_col::kFullDims);
   AppearanceOptions appearance = o.appearance;
-  appearance.compute_descriptor = model.features().needsDescriptor();
+  appearance.descriptor = model.features().descriptor();
   if (frame.camera.isValid() && frame.camera.K(0, 0) > 0) appearance.focal_px = frame.camera.K(0, 0);
   computeAppearanceFeatures(frame.image_bgr, s.uv, {}, appearance, full);
   s.timings.add("feature_extraction", msSince(t));

@@ -43,7 +43,7 @@ SampleExtractionOptions SampleExtractionOptions::fromLabeller(const LabellerOpti
   o.planes = labeller.planes;
   o.projection = labeller.projection;
   o.appearance = labeller.appearance;
-  o.appearance.compute_descriptor = features.needsDescriptor();
+  o.appearance.descriptor = features.descriptor();
   return o;
 }
 
@@ -699,7 +699,10 @@ Model trainModel(const TrainingSet& data, const TrainingOptions& options,
     if (!appearance.empty()) configs.push_back({{ExpertKind::kAppearance, b, {A, B}, true}, appearance});
     if (options.full_expert) configs.push_back({{ExpertKind::kFull, b, {A}, false}, all});
   }
-  if (!appearance.empty()) configs.push_back({{ExpertKind::kSplitter, Branch::kAll, {A, B}, true}, appearance});
+  std::vector<int> splitter = appearance;
+  if (!options.splitter_texture)
+    std::erase_if(splitter, [](int c) { return c >= feature_col::kDescriptor && c < feature_col::kDescriptor + feature_col::kDescriptorDims; });
+  if (!splitter.empty()) configs.push_back({{ExpertKind::kSplitter, Branch::kAll, {A, B}, true}, splitter});
 
   std::vector<ExpertPlanT> plans;
   std::vector<Job> jobs;

@@ -200,6 +200,11 @@ struct TrainingOptions {
   double min_refinement_accuracy = 0.6;
   /// Train the full expert when the (a) data cover every class the other experts cover.
   bool full_expert = true;
+  /// Give the appearance splitter (ground vs non-ground from the image) the texture descriptor
+  /// too. Off: colour and image position only — with the descriptor's 32 dimensions its
+  /// held-out ground / non-ground error rose on CamVid (models/README.md), while the class
+  /// experts gain from them.
+  bool splitter_texture = false;
   /// Classifiers trained concurrently.
   int threads = 2;
   std::uint32_t seed = 1;

@@ -153,7 +153,7 @@ int runTrain(const std::vector<std::string>& raw_args) {
   p.option("--data", "PATH[@A:B,...]", "labelled dataset, log or sim: URI; repeat for several; @ranges picks frames")
       .option("--supplement", "PATH[@A:B,...]", "data used only for classes no --data labels (e.g. synthetic walls); repeatable")
       .option("--out", "FILE", "model file to write (.smm)")
-      .option("--feature-set", "NAME", "minimal | icra07 | extgeom | extgeom-texture (Table 3) | extgeom-remission (extgeom + lidar remission)", std::string("extgeom"))
+      .option("--feature-set", "NAME", "minimal | icra07 | extgeom | extgeom-texture (Table 3; SIFT) | extgeom-remission (+ lidar remission) | extgeom-hog (extgeom + gradient histogram) | extgeom-hog-remission (both)", std::string("extgeom"))
       .option("--per-class", "N", "training data per class and classifier (paper: 8000)", std::string("8000"))
       .option("--calib-per-class", "N", "Platt calibration hold-out per class (paper: 2000)", std::string("2000"))
       .option("--min-samples", "N", "classes with fewer samples in an expert's data are not its targets", std::string("100"))
@@ -161,6 +161,7 @@ int runTrain(const std::vector<std::string>& raw_args) {
       .option("--centres", "N", "reduced-set centres per expert for the fast kernel (0 = exact basis in float)", std::string("512"))
       .flag("--no-full-expert", "never train the full expert (geometry x appearance only)")
       .flag("--paper-ground-split", "the paper's two ground thresholds only (no low band for kerbs and steps)")
+      .flag("--splitter-texture", "give the appearance ground/non-ground splitter the texture descriptor too (default: colour and position only)")
       .flag("--no-vote-tuning", "keep the vote's former segmentation (k 300, 50 px) instead of choosing it on the training frames")
       .option("--threads", "N", "classifiers trained concurrently", std::string("2"))
       .option("--seed", "S", "seed of every random choice (sampling, folds, reservoirs)", std::string("1"));
@@ -169,7 +170,7 @@ int runTrain(const std::vector<std::string>& raw_args) {
       "Example (the shipped model, see models/README.md):\n"
       "  semmap train --data ../shared/data/semantic-kitti@0:2 --data ../shared/data/camvid@0:3,4:7,8:11 \\\n"
       "               --data ../shared/data/kitti-object@0:2 --data ../shared/data/kitti-odometry-seq15 \\\n"
-      "               --supplement 'sim:street?frames=20&seed=11' --feature-set extgeom-remission \\\n"
+      "               --supplement 'sim:street?frames=20&seed=11' --feature-set extgeom-hog-remission \\\n"
       "               --out models/default.smm\n"
       "Frames with point labels and images train every expert; scans without images train the geometry\n"
       "expert; labelled images without scans train the appearance expert (pixels are sampled).");
@@ -177,7 +178,7 @@ int runTrain(const std::vector<std::string>& raw_args) {
   if (data.empty()) throw cli::UsageError("at least one --data PATH is required (see 'semmap train --help')");
   const std::string out_path = p.get("--out");
   const auto spec = FeatureSpec::fromName(p.get("--feature-set"));
-  if (!spec) throw cli::UsageError("unknown --feature-set '" + p.get("--feature-set") + "' (minimal, icra07, extgeom, extgeom-texture, extgeom-remission)");
+  if (!spec) throw cli::UsageError("unknown --feature-set '" + p.get("--feature-set") + "' (minimal, icra07, extgeom, extgeom-texture, extgeom-remission, extgeom-hog, extgeom-hog-remission)");
   const std::string grid = p.get("--grid");
   if (grid != "quick" && grid != "paper") throw cli::UsageError("--grid must be quick or paper");
 
@@ -191,6 +192,7 @@ int runTrain(const std::vector<std::string>& raw_args) {
   options.seed = static_cast<std::uint32_t>(p.getInt("--seed"));
   options.full_expert = !p.has("--no-full-expert");
   options.ground.low_band = !p.has("--paper-ground-split");
+  options.splitter_texture = p.has("--splitter-texture");
   options.fast.centres = static_cast<int>(p.getInt("--centres"));
   if (options.fast.centres < 0) throw cli::UsageError("--centres must be >= 0");
   std::string why;

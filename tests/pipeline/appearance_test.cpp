@@ -3,7 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <opencv2/imgproc.hpp>
+#include <algorithm>
+#include <cmath>
 #include <random>
+#include <tuple>
 
 #include "pipeline/error.hpp"
 
@@ -109,7 +112,7 @@ TEST(Appearance, DescriptorIsUnitLengthAndDependsOnScale) {
   cv::randu(image, cv::Scalar::all(0), cv::Scalar::all(255));
   cv::GaussianBlur(image, image, cv::Size(0, 0), 2.0);
   AppearanceOptions o;
-  o.compute_descriptor = true;
+  o.descriptor = TextureDescriptor::kSift;
   const FeatureMatrix f = featuresAt(image, {{100, 100}, {100, 100}}, o, {3.0f, 30.0f});
   const Eigen::VectorXf a = f.row(0).segment(kDescriptor, kDescriptorDims);
   const Eigen::VectorXf b = f.row(1).segment(kDescriptor, kDescriptorDims);
@@ -136,6 +139,95 @@ TEST(Appearance, OptionsValidation) {
   o.window_px = 14;
   EXPECT_FALSE(o.isValid(&why));
   EXPECT_NE(why.find("window_px"), std::string::npos);
+}
+
+
+// ---- the gradient-orientation histogram (TextureDescriptor::kGradientHistogram) ------------------
+
+Eigen::VectorXf descriptorOf(const FeatureMatrix& f, Eigen::Index row = 0) { return f.row(row).segment(kDescriptor, kDescriptorDims); }
+
+AppearanceOptions gradientHistogram() {
+  AppearanceOptions o;
+  o.descriptor = TextureDescriptor::kGradientHistogram;
+  return o;
+}
+
+/// The descriptor as appearance.hpp specifies it, summed pixel by pixel (no integral images).
+Eigen::VectorXf directGradientHistogram(const cv::Mat& bgr, const Eigen::Vector2f& uv, float depth, const AppearanceOptions& o) {
+  cv::Mat gray;
+  cv::cvtColor(bgr, gray, cv::COLOR_BGR2GRAY);
+  const int half = std::max(1, static_cast<int>(std::lround(3.0f * descriptorSizePx(depth, o))));
+  const int cu = static_cast<int>(std::lround(uv.x())), cv_ = static_cast<int>(std::lround(uv.y()));
+  const int us[3] = {cu - half, cu, cu + half}, vs[3] = {cv_ - half, cv_, cv_ + half};
+  Eigen::VectorXd d = Eigen::VectorXd::Zero(kDescriptorDims);
+  const auto at = [&](int x, int y) {
+    return static_cast<int>(gray.at<std::uint8_t>(std::clamp(y, 0, gray.rows - 1), std::clamp(x, 0, gray.cols - 1)));
+  };
+  for (int r = 0; r < 2; ++r)
+    for (int c = 0; c < 2; ++c)
+      for (int y = std::max(0, vs[r]); y < std::min(gray.rows, vs[r + 1]); ++y)
+        for (int x = std::max(0, us[c]); x < std::min(gray.cols, us[c + 1]); ++x) {
+          const int gx = at(x + 1, y) - at(x - 1, y), gy = at(x, y + 1) - at(x, y - 1);
+          if (gx == 0 && gy == 0) continue;
+          double angle = std::atan2(gy, gx);
+          if (angle < 0) angle += 2 * M_PI;
+          const double pos = angle * 8 / (2 * M_PI);
+          const int b0 = static_cast<int>(pos) % 8;
+          const double m = std::lround(8.0 * std::hypot(gx, gy));
+          const double w1 = std::min(m, static_cast<double>(std::lround(8.0 * std::hypot(gx, gy) * (pos - std::floor(pos)))));
+          d[(r * 2 + c) * 8 + b0] += m - w1;
+          d[(r * 2 + c) * 8 + (b0 + 1) % 8] += w1;
+        }
+  if (d.norm() == 0) return d.cast<float>();
+  d /= d.norm();
+  d = d.cwiseMin(0.2);
+  return (d / d.norm()).cast<float>();
+}
+
+TEST(GradientHistogram, EqualsTheDirectSumAtEveryScaleAndAtTheBorder) {
+  cv::Mat image(120, 260, CV_8UC3);
+  cv::randu(image, cv::Scalar::all(0), cv::Scalar::all(255));
+  cv::GaussianBlur(image, image, cv::Size(0, 0), 1.5);
+  const std::vector<Eigen::Vector2f> uv{{130, 60}, {3, 2}, {258.6f, 119}, {40.4f, 100.7f}, {200, 10}};
+  const std::vector<float> depth{4.0f, 12.0f, 30.0f, 0.5f, -1.0f};  // window 96, 36, 14, 96, default px
+  const FeatureMatrix f = featuresAt(image, uv, gradientHistogram(), depth);
+  for (std::size_t i = 0; i < uv.size(); ++i) {
+    const Eigen::VectorXf expected = directGradientHistogram(image, uv[i], depth[i], gradientHistogram());
+    const Eigen::VectorXf got = descriptorOf(f, static_cast<Eigen::Index>(i));
+    for (int k = 0; k < kDescriptorDims; ++k) EXPECT_NEAR(got[k], expected[k], 1e-5f) << "point " << i << " dim " << k;
+    EXPECT_NEAR(got.norm(), 1.0f, 1e-4f) << "point " << i;
+  }
+}
+
+TEST(GradientHistogram, AnEdgeFallsInTheBinOfItsGradient) {
+  // Dark to bright along +u: gradient angle 0 → bin 0 in every cell; along +v: 90° → bin 2;
+  // along the diagonal (+u, +v): 45° → bin 1.
+  const int n = 101;
+  for (const auto& [du, dv, bin] : std::vector<std::tuple<int, int, int>>{{1, 0, 0}, {0, 1, 2}, {1, 1, 1}, {-1, 0, 4}}) {
+    cv::Mat image(n, n, CV_8UC3);
+    for (int v = 0; v < n; ++v)
+      for (int u = 0; u < n; ++u) image.at<cv::Vec3b>(v, u) = cv::Vec3b::all((u - 50) * du + (v - 50) * dv > 0 ? 220 : 30);
+    const Eigen::VectorXf d = descriptorOf(featuresAt(image, {{50, 50}}, gradientHistogram(), {8.0f}));
+    double in_bin = 0, total = 0;
+    for (int k = 0; k < kDescriptorDims; ++k) {
+      total += d[k];
+      if (k % 8 == bin) in_bin += d[k];
+    }
+    EXPECT_GT(in_bin / total, 0.99) << "edge " << du << "," << dv;
+  }
+}
+
+TEST(GradientHistogram, FlatPatchIsZeroAndScaleMatters) {
+  const cv::Mat flat(80, 80, CV_8UC3, cv::Scalar(90, 120, 150));
+  EXPECT_TRUE(descriptorOf(featuresAt(flat, {{40, 40}}, gradientHistogram(), {5.0f})).isZero());
+  cv::Mat image(200, 200, CV_8UC3);
+  cv::randu(image, cv::Scalar::all(0), cv::Scalar::all(255));
+  cv::GaussianBlur(image, image, cv::Size(0, 0), 2.0);
+  const FeatureMatrix f = featuresAt(image, {{100, 100}, {100, 100}}, gradientHistogram(), {3.0f, 30.0f});
+  EXPECT_GT((descriptorOf(f, 0) - descriptorOf(f, 1)).norm(), 0.05f);
+  // No points: nothing to do, no throw.
+  FeatureMatrix none = FeatureMatrix::Zero(0, kFullDims);
+  computeAppearanceFeatures(image, {}, {}, gradientHistogram(), none);
 }
 
 }  // namespace

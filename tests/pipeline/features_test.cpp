@@ -18,10 +18,13 @@ TEST(FeatureSpec, DimensionsOfTableThree) {
   EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeom}.dims(), 36);
   EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomTexture}.dims(), 36 + kDescriptorDims);
   EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomRemission}.dims(), 37);  // semmap's: extgeom + remission
+  EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomHog}.dims(), 36 + kDescriptorDims);
+  EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomHogRemission}.dims(), 37 + kDescriptorDims);
 }
 
 TEST(FeatureSpec, NamesRoundTrip) {
-  for (const char* name : {"minimal", "icra07", "extgeom", "extgeom-texture", "extgeom-remission"}) {
+  for (const char* name : {"minimal", "icra07", "extgeom", "extgeom-texture", "extgeom-remission", "extgeom-hog",
+                           "extgeom-hog-remission"}) {
     const auto spec = FeatureSpec::fromName(name);
     ASSERT_TRUE(spec.has_value()) << name;
     EXPECT_EQ(spec->name(), name);
@@ -33,7 +36,8 @@ TEST(FeatureSpec, NamesRoundTrip) {
 
 TEST(FeatureSpec, ColumnsAreDistinctAscendingAndInRange) {
   for (const auto kind : {FeatureSetKind::kMinimal, FeatureSetKind::kIcra07, FeatureSetKind::kExtGeom,
-                          FeatureSetKind::kExtGeomTexture, FeatureSetKind::kExtGeomRemission}) {
+                          FeatureSetKind::kExtGeomTexture, FeatureSetKind::kExtGeomRemission, FeatureSetKind::kExtGeomHog,
+                          FeatureSetKind::kExtGeomHogRemission}) {
     const auto cols = FeatureSpec{kind}.columns();
     EXPECT_TRUE(std::is_sorted(cols.begin(), cols.end()));
     EXPECT_EQ(std::set<int>(cols.begin(), cols.end()).size(), cols.size());
@@ -70,6 +74,14 @@ TEST(FeatureSpec, SetsContainWhatTableThreeSays) {
   EXPECT_FALSE(has(FeatureSetKind::kExtGeomTexture, kRemission));
   EXPECT_TRUE(FeatureSpec{FeatureSetKind::kExtGeomTexture}.needsDescriptor());
   EXPECT_FALSE(FeatureSpec{FeatureSetKind::kExtGeom}.needsDescriptor());
+  EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomTexture}.descriptor(), TextureDescriptor::kSift);
+  EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomHog}.descriptor(), TextureDescriptor::kGradientHistogram);
+  EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomRemission}.descriptor(), TextureDescriptor::kNone);
+  // extgeom-hog-remission: extgeom-texture's columns (another descriptor in them) plus the remission.
+  std::vector<int> hog_remission = FeatureSpec{FeatureSetKind::kExtGeomTexture}.columns();
+  hog_remission.push_back(kRemission);
+  EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomHogRemission}.columns(), hog_remission);
+  EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomHog}.columns(), FeatureSpec{FeatureSetKind::kExtGeomTexture}.columns());
 }
 
 TEST(FeatureSpec, AppearanceColumnsStartAtImagePosition) {
