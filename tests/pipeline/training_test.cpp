@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <cmath>
 #include <random>
 
@@ -249,6 +251,31 @@ TEST(TrainModel, TrainsExpertsFromEachKindOfData) {
   }
   EXPECT_GT(static_cast<double>(correct) / n, 0.85);
   EXPECT_LT(m.ground().training_error, 0.02f);
+}
+
+TEST(TrainModel, TheSplitterLeavesOutTheTextureDescriptorUnlessAsked) {
+  TrainingSet set(cs());
+  std::uint32_t seed = 40;
+  for (const char* c : {"tarmac", "grass", "wall", "foliage"}) set.add(clusterRows(SampleKind::kImageOnly, id(c), 150, seed++));
+  TrainingOptions o;
+  o.features = FeatureSpec{FeatureSetKind::kExtGeomHogRemission};
+  o.per_class = 60;
+  o.calib_per_class = 30;
+  o.min_samples = 40;
+  const auto columnsOf = [](const Model& m, ExpertKind kind, Branch branch) {
+    for (const auto& e : m.contents().experts)
+      if (e.kind == kind && e.branch == branch) return e.columns;
+    return std::vector<int>{};
+  };
+  const auto hasDescriptor = [](const std::vector<int>& cols) {
+    return std::any_of(cols.begin(), cols.end(), [](int c) { return c >= feature_col::kDescriptor && c < feature_col::kRemission; });
+  };
+  const Model without = trainModel(set, o);
+  EXPECT_FALSE(hasDescriptor(columnsOf(without, ExpertKind::kSplitter, Branch::kAll)));
+  EXPECT_FALSE(columnsOf(without, ExpertKind::kSplitter, Branch::kAll).empty());
+  EXPECT_TRUE(hasDescriptor(columnsOf(without, ExpertKind::kAppearance, Branch::kNonGround)));  // the class experts keep it
+  o.splitter_texture = true;
+  EXPECT_TRUE(hasDescriptor(columnsOf(trainModel(set, o), ExpertKind::kSplitter, Branch::kAll)));
 }
 
 TEST(TrainModel, RefusesDataWithNothingToLearn) {
