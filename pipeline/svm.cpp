@@ -207,6 +207,8 @@ bool ReducedSetOptions::isValid(std::string* why) const {
   if (centres < 0) return fail("centres must be >= 0");
   if (kmeans_iterations < 0) return fail("kmeans_iterations must be >= 0");
   if (!(ridge >= 0 && std::isfinite(ridge))) return fail("ridge must be finite and >= 0");
+  if (max_fit_samples < 0) return fail("max_fit_samples must be >= 0");
+  if (!(fit_ridge > 0 && std::isfinite(fit_ridge))) return fail("fit_ridge must be finite and > 0");
   return true;
 }
 
@@ -409,7 +411,7 @@ Eigen::MatrixXf RbfBank::evaluateFast(const SampleMatrix& samples) const {
   return out;
 }
 
-RbfBank reduceBank(const RbfBank& exact, const ReducedSetOptions& options) {
+RbfBank reduceBank(const RbfBank& exact, const ReducedSetOptions& options, const SampleMatrix* fit_samples) {
   assert(options.isValid());
   RbfBank out;
   if (options.centres == 0 || exact.basis.rows() <= options.centres) {
@@ -441,6 +443,41 @@ RbfBank reduceBank(const RbfBank& exact, const ReducedSetOptions& options) {
     const Eigen::VectorXd rhs = rbfGram(centres_f, support, f.gamma) * f.weight;
     RbfFunction g{f.gamma, f.bias, {}, kzz.ldlt().solve(rhs)};
     out.functions.push_back(std::move(g));
+  }
+  if (fit_samples && fit_samples->rows() > 1 && options.max_fit_samples > 0) {
+    // Least squares at the samples: min ‖K_XZ β − (f(X) − b)‖² + λ‖β‖², one K_XZ per gamma,
+    // on every other strided sample; the rows in between judge it against the projection, and
+    // each function keeps whichever reproduces the exact decision values better there.
+    const Eigen::Index n = std::min<Eigen::Index>(fit_samples->rows() / 2, options.max_fit_samples);
+    SampleMatrix xs(n, fit_samples->cols()), vs(n, fit_samples->cols());
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const Eigen::Index at = (2 * i) * (fit_samples->rows() / 2) / n;
+      xs.row(i) = fit_samples->row(at);
+      vs.row(i) = fit_samples->row(at + 1);
+    }
+    const DenseMatrix<double> x = xs.cast<double>();
+    const Eigen::MatrixXd target = exact.evaluateExact(xs), check = exact.evaluateExact(vs);
+    const Eigen::MatrixXd projected = out.evaluateExact(vs);
+    std::vector<bool> done(exact.functions.size(), false);
+    for (std::size_t i = 0; i < exact.functions.size(); ++i) {
+      if (done[i]) continue;
+      const double gamma = exact.functions[i].gamma;
+      const DenseMatrix<double> kxz = rbfGram(x, centres_f, gamma), kvz = rbfGram(vs.cast<double>(), centres_f, gamma);
+      DenseMatrix<double> normal = kxz.transpose() * kxz;
+      normal.diagonal().array() += options.fit_ridge * normal.diagonal().mean();
+      const auto solver = normal.ldlt();
+      for (std::size_t j = i; j < exact.functions.size(); ++j) {
+        if (done[j] || exact.functions[j].gamma != gamma) continue;
+        done[j] = true;
+        const auto col = static_cast<Eigen::Index>(j);
+        const double bias = exact.functions[j].bias;
+        const Eigen::VectorXd beta = solver.solve(kxz.transpose() * (target.col(col).array() - bias).matrix());
+        if (!beta.allFinite()) continue;
+        const double fitted_error = ((kvz * beta).array() + bias - check.col(col).array()).abs().mean();
+        const double projected_error = (projected.col(col) - check.col(col)).cwiseAbs().mean();
+        if (fitted_error < projected_error) out.functions[j].weight = beta;
+      }
+    }
   }
   return out;
 }

@@ -131,13 +131,24 @@ struct ReducedSetOptions {
   /// projection when centres nearly coincide.
   double ridge = 1e-6;
   std::uint32_t seed = 7;
+  /// With samples (reduceBank's `fit_samples`): at most this many of them (evenly strided)
+  /// fit the reduced weights and as many others judge the fit (0 = the RKHS projection only).
+  int max_fit_samples = 6000;
+  /// Ridge of the least-squares fit, relative to the mean diagonal of KᵀK.
+  double fit_ridge = 1e-6;
 
   bool isValid(std::string* why = nullptr) const;
 };
 
 /// Fast approximation of `exact` (see file comment). When the exact basis has no more rows than
-/// options.centres the exact bank is returned unchanged (with dense weights).
-RbfBank reduceBank(const RbfBank& exact, const ReducedSetOptions& options);
+/// options.centres the exact bank is returned unchanged (with dense weights). Centres: weighted
+/// k-means on the support vectors. Weights: without `fit_samples`, each function's orthogonal
+/// projection in the RKHS onto the centres' span; with them (the expert's training samples,
+/// scaled), also the least-squares fit of the exact decision values at every other sample — its
+/// error is small where data lie rather than uniformly over the space — and each function keeps
+/// the one closer to the exact decision values on the samples in between (models/README.md,
+/// "Fast kernel vs exact").
+RbfBank reduceBank(const RbfBank& exact, const ReducedSetOptions& options, const SampleMatrix* fit_samples = nullptr);
 
 struct GridSearchOptions {
   std::vector<double> C_values{1.0, 8.0, 64.0};

@@ -787,7 +787,7 @@ Model trainModel(const TrainingSet& data, const TrainingOptions& options,
       continue;
     }
     expert.exact = makeExactBank(plans[e].data.x, svms);
-    expert.fast = reduceBank(expert.exact, options.fast);
+    expert.fast = reduceBank(expert.exact, options.fast, &plans[e].data.x);
     contents.experts.push_back(std::move(expert));
   }
   return Model::fromContents(std::move(contents));

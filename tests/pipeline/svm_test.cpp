@@ -108,6 +108,34 @@ TEST(Svm, ReducedSetKeepsDecisions) {
   EXPECT_GT(accuracy(ff.cast<double>(), test.y), accuracy(fe, test.y) - 0.02);
 }
 
+TEST(Svm, ReducedSetFittedAtTheSamplesIsCloserThanTheProjection) {
+  const Data train = shells(1500, 5, 7), test = shells(1000, 5, 8);
+  const RbfBank exact = makeExactBank(train.x, {trainRbfSvm(train.x, train.y, SvmParams{4.0, 1.0}),
+                                                trainRbfSvm(train.x, train.y, SvmParams{1.0, 0.5})});
+  ReducedSetOptions options;
+  options.centres = 48;
+  const RbfBank projected = reduceBank(exact, options);
+  const RbfBank fitted = reduceBank(exact, options, &train.x);
+  ASSERT_EQ(fitted.basis.rows(), 48);
+  ASSERT_EQ(fitted.functions.size(), 2u);
+  const Eigen::MatrixXd fe = exact.evaluateExact(test.x);
+  const Eigen::MatrixXd fp = projected.evaluateFast(test.x).cast<double>(), ff = fitted.evaluateFast(test.x).cast<double>();
+  for (Eigen::Index k = 0; k < 2; ++k) {
+    const double err_projected = (fe.col(k) - fp.col(k)).cwiseAbs().mean(), err_fitted = (fe.col(k) - ff.col(k)).cwiseAbs().mean();
+
+
+
+
+    EXPECT_LT(err_fitted, err_projected) << "function " << k;
+    int agree = 0;
+    for (Eigen::Index i = 0; i < fe.rows(); ++i) agree += (fe(i, k) > 0) == (ff(i, k) > 0);
+    EXPECT_GT(static_cast<double>(agree) / static_cast<double>(fe.rows()), 0.97) << "function " << k;
+  }
+  // No samples (or max_fit_samples 0): the projection, unchanged.
+  options.max_fit_samples = 0;
+  EXPECT_EQ(reduceBank(exact, options, &train.x).functions[0].weight, projected.functions[0].weight);
+}
+
 TEST(Svm, StratifiedFoldsKeepTheClassRatio) {
   std::vector<std::uint8_t> y(1000, 0);
   for (int i = 0; i < 200; ++i) y[static_cast<std::size_t>(i * 5)] = 1;
