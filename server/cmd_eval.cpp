@@ -227,11 +227,16 @@ int runEval(const std::vector<std::string>& args) {
     progress.finish();
   }
   const EvaluationReport report = evaluation.report();
-  const nlohmann::json j = reportJson(report, p.get("PATH"), model_path, skipped);
+  nlohmann::json j = reportJson(report, p.get("PATH"), model_path, skipped);
+  j["feature_set"] = model->features().name();
+  j["vote_segmentation"] = {{"k", labeller.options().segmentation.k}, {"min_size_px", labeller.options().segmentation.min_size_px}};
   if (p.has("--json")) {
     std::cout << j.dump(2) << "\n";
   } else {
-    std::cout << "model " << model_path << " on " << p.get("PATH") << " (" << source->info().format << ", kernel " << kernel << ")\n";
+    std::cout << "model " << model_path << " on " << p.get("PATH") << " (" << source->info().format << ", kernel " << kernel << ")\n"
+              << "feature set " << model->features().name() << ", vote segmentation k " << labeller.options().segmentation.k
+              << ", min size " << labeller.options().segmentation.min_size_px << " px"
+              << (options.segmentation_from_model ? " (the model's)" : " (--segment-k/--segment-min)") << "\n";
     if (skipped) std::cout << skipped << " frames without labels were skipped\n";
     printReport(report, std::cout);
   }
