@@ -209,7 +209,7 @@ FeatureMatrix featuresOfVoters(const Frame& frame, const Cloud& cloud, const App
   }
   AppearanceOptions appearance = o.appearance;
   appearance.focal_px = frame.camera.K(0, 0);
-  if (appearance.descriptor == TextureDescriptor::kNone) appearance.descriptor = model.features().descriptor();
+  appearance.descriptor = model.features().descriptor();  // the model defines what its columns mean
   computeAppearanceFeatures(image, uv, depth, appearance, full);
   return full;
 }
