@@ -7,6 +7,7 @@ add_dependencies(semmap_server_tests semmap)
 # learning: eval regression on a recorded log against a committed baseline
 target_sources(semmap_server_tests PRIVATE
   eval_regression_test.cpp
+  train_cli_test.cpp
 )
 target_link_libraries(semmap_server_tests PRIVATE nlohmann_json::nlohmann_json)
 

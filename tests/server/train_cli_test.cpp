@@ -1,0 +1,78 @@
+// `semmap train` end to end: a small model from a synthetic street through the real binary, the
+// vote segmentation chosen on its frames (and kept at the former value with --no-vote-tuning),
+// the file read back through the validating reader, and usage errors as exit code 2.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <sys/wait.h>
+
+#include "pipeline/model.hpp"
+#include "tests/common/test_data.hpp"
+
+namespace semmap {
+namespace {
+
+std::string semmapBinary() {
+  const char* dir = std::getenv("SEMMAP_BUILD_DIR");
+  if (dir) return std::string(dir) + "/server/semmap";
+  return (std::filesystem::canonical("/proc/self/exe").parent_path().parent_path().parent_path() / "server" / "semmap").string();
+}
+
+std::string quote(const std::string& s) { return "'" + s + "'"; }
+
+/// Runs `semmap train ARGS`; returns the exit code, stdout + stderr in `output`.
+int train(const std::string& args, std::string* output) {
+  const std::string log = test::tempDir("train-cli") + "/out.txt";
+  const int status = std::system((quote(semmapBinary()) + " train " + args + " > " + quote(log) + " 2>&1").c_str());
+  std::ifstream in(log);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  *output = ss.str();
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+Model readModel(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  return Model::read(in, path);
+}
+
+const std::string kData = "--data 'sim:street?frames=2&seed=5&width=400&height=150' --per-class 300 --calib-per-class 100 "
+                          "--min-samples 50 --centres 64";
+
+TEST(TrainCli, ChoosesTheVoteSegmentationOnItsFramesAndWritesAReadableModel) {
+  const std::string dir = test::tempDir("train-cli-model");
+  std::string out;
+  ASSERT_EQ(train(kData + " --feature-set extgeom-hog-remission --out " + quote(dir + "/m.smm"), &out), 0) << out;
+  EXPECT_NE(out.find("vote segmentation on 2 frames"), std::string::npos) << out;
+  EXPECT_NE(out.find("<- chosen"), std::string::npos) << out;
+  const Model m = readModel(dir + "/m.smm");
+  EXPECT_EQ(m.features().name(), "extgeom-hog-remission");
+  EXPECT_FALSE(std::isnan(m.segmentation().training_accuracy));
+  EXPECT_GT(m.segmentation().training_accuracy, 0.3f);
+  bool in_grid = false;
+  for (float k : {25.0f, 50.0f, 100.0f, 200.0f, 300.0f}) in_grid = in_grid || m.segmentation().k == k;
+  EXPECT_TRUE(in_grid) << m.segmentation().k;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/m.smm.tmp"));
+
+  ASSERT_EQ(train(kData + " --no-vote-tuning --out " + quote(dir + "/plain.smm"), &out), 0) << out;
+  const Model plain = readModel(dir + "/plain.smm");
+  EXPECT_EQ(plain.segmentation().k, VoteSegmentation{}.k);
+  EXPECT_TRUE(std::isnan(plain.segmentation().training_accuracy));
+  EXPECT_NE(out.find("(not tuned)"), std::string::npos) << out;
+}
+
+TEST(TrainCli, UsageErrorsExitWithTwo) {
+  std::string out;
+  EXPECT_EQ(train(kData + " --feature-set surf --out /tmp/never.smm", &out), 2) << out;
+  EXPECT_NE(out.find("extgeom-hog-remission"), std::string::npos) << out;  // the error lists the sets
+  EXPECT_EQ(train("--out /tmp/never.smm", &out), 2) << out;                // no --data
+  EXPECT_FALSE(std::filesystem::exists("/tmp/never.smm"));
+}
+
+}  // namespace
+}  // namespace semmap
