@@ -5,6 +5,7 @@
 #include <cassert>
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -201,7 +202,9 @@ void gradientHistogramDescriptors(const AppearanceImage& img, const std::vector<
   if (rw <= 0 || rh <= 0) return;
   // integral[(v + 1) · (rw + 1) + (u + 1)][bin] = Σ over [ru0, ru0 + u] × [rv0, rv0 + v] of the weights.
   const std::size_t stride = static_cast<std::size_t>(rw + 1) * kOrientations;
-  std::vector<std::uint32_t> integral(static_cast<std::size_t>(rh + 1) * stride, 0u);
+  // Every cell is written below except the zero border (row 0, column 0): no fill of the rest.
+  const auto integral = std::make_unique_for_overwrite<std::uint32_t[]>(static_cast<std::size_t>(rh + 1) * stride);
+  std::fill_n(integral.get(), stride, 0u);
   std::array<std::uint32_t, kOrientations> row_sum{};
   const GradientTable& table = gradientTable();
   for (int v = 0; v < rh; ++v) {
@@ -210,8 +213,9 @@ void gradientHistogramDescriptors(const AppearanceImage& img, const std::vector<
     const std::uint8_t* up = img.gray.ptr<std::uint8_t>(std::max(0, y - 1));
     const std::uint8_t* down = img.gray.ptr<std::uint8_t>(std::min(H - 1, y + 1));
     row_sum.fill(0u);
-    std::uint32_t* out = integral.data() + static_cast<std::size_t>(v + 1) * stride;
+    std::uint32_t* out = integral.get() + static_cast<std::size_t>(v + 1) * stride;
     const std::uint32_t* above = out - stride;
+    std::fill_n(out, kOrientations, 0u);
     for (int u = 0; u < rw; ++u) {
       const int x = ru0 + u;
       const int gx = static_cast<int>(row[std::min(W - 1, x + 1)]) - static_cast<int>(row[std::max(0, x - 1)]);

@@ -53,7 +53,6 @@ struct FeatureSpec {
   std::vector<int> columns() const;
   int dims() const { return static_cast<int>(columns().size()); }
   TextureDescriptor descriptor() const;
-  bool needsDescriptor() const { return descriptor() != TextureDescriptor::kNone; }
   /// Columns that need the image (appearance + image position).
   static bool isAppearanceColumn(int col) { return col >= feature_col::kImageX && col != feature_col::kRemission; }
 };

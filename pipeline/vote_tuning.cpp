@@ -77,7 +77,6 @@ bool VoteTuner::add(const Frame& frame, std::size_t frame_index) {
     }
   }
   ++frames_;
-  points_ = pointwise_.total();
   return true;
 }
 
@@ -91,7 +90,7 @@ std::vector<VoteTuningCandidate> VoteTuner::candidates() const {
 
 VoteSegmentation VoteTuner::best() const {
   VoteSegmentation best;
-  if (frames_ == 0 || points_ <= 0) return best;
+  if (frames_ == 0 || points() <= 0) return best;
   const std::vector<VoteTuningCandidate> all = candidates();
   double top = -1;
   for (const auto& c : all)

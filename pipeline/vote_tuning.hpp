@@ -52,7 +52,7 @@ class VoteTuner {
   bool add(const Frame& frame, std::size_t frame_index);
 
   std::size_t frames() const { return frames_; }
-  double points() const { return points_; }
+  double points() const { return pointwise_.total(); }
   /// Point-wise meta-class accuracy; NaN without points. (Laser frames classified by sample,
   /// LabellerOptions::max_classified_per_segment, count the first candidate's labels: there an
   /// unclassified point carries its vote group's mean posterior.)
@@ -71,7 +71,6 @@ class VoteTuner {
   std::vector<ConfusionTally> voted_;
   ConfusionTally pointwise_;
   std::size_t frames_ = 0;
-  double points_ = 0;
 };
 
 }  // namespace semmap

@@ -30,4 +30,11 @@ std::string tempDir(const std::string& tag) {
   return base.string();
 }
 
+std::string semmapBinary() {
+  if (const char* dir = std::getenv("SEMMAP_BUILD_DIR")) return std::string(dir) + "/server/semmap";
+  return (std::filesystem::canonical("/proc/self/exe").parent_path().parent_path().parent_path() / "server" / "semmap").string();
+}
+
+std::string shellQuote(const std::string& s) { return "'" + s + "'"; }
+
 }  // namespace semmap::test

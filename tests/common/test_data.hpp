@@ -30,6 +30,11 @@ std::string fixture(const std::string& relative);
 std::optional<std::string> sharedData(const std::string& relative = "");
 /// A fresh empty temporary directory, removed by the OS eventually (under $TMPDIR).
 std::string tempDir(const std::string& tag);
+/// The `semmap` CLI of this build: $SEMMAP_BUILD_DIR/server/semmap (set by ctest), else found
+/// from the running test binary (<build>/tests/<suite>/...), for runs by hand.
+std::string semmapBinary();
+/// `s` in single quotes for a shell command line (test paths hold no quotes).
+std::string shellQuote(const std::string& s);
 
 }  // namespace semmap::test
 

@@ -72,8 +72,8 @@ TEST(FeatureSpec, SetsContainWhatTableThreeSays) {
   EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomRemission}.columns(), with_remission);
   EXPECT_FALSE(has(FeatureSetKind::kExtGeom, kRemission));
   EXPECT_FALSE(has(FeatureSetKind::kExtGeomTexture, kRemission));
-  EXPECT_TRUE(FeatureSpec{FeatureSetKind::kExtGeomTexture}.needsDescriptor());
-  EXPECT_FALSE(FeatureSpec{FeatureSetKind::kExtGeom}.needsDescriptor());
+  EXPECT_NE(FeatureSpec{FeatureSetKind::kExtGeomTexture}.descriptor(), TextureDescriptor::kNone);
+  EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeom}.descriptor(), TextureDescriptor::kNone);
   EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomTexture}.descriptor(), TextureDescriptor::kSift);
   EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomHog}.descriptor(), TextureDescriptor::kGradientHistogram);
   EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomRemission}.descriptor(), TextureDescriptor::kNone);

@@ -19,18 +19,12 @@
 namespace semmap {
 namespace {
 
-std::string semmapBinary() {
-  const char* dir = std::getenv("SEMMAP_BUILD_DIR");
-  if (dir) return std::string(dir) + "/server/semmap";
-  // Run by hand: the test binary lives in <build>/tests/server/.
-  return (std::filesystem::canonical("/proc/self/exe").parent_path().parent_path().parent_path() / "server" / "semmap").string();
-}
-
-std::string quote(const std::string& s) { return "'" + s + "'"; }
+using test::semmapBinary;
+using test::shellQuote;
 
 /// Runs a command, returns its exit status; stdout goes to `out_file`.
 int run(const std::string& command, const std::string& out_file) {
-  const std::string full = command + " > " + quote(out_file) + " 2> " + quote(out_file + ".err");
+  const std::string full = command + " > " + shellQuote(out_file) + " 2> " + shellQuote(out_file + ".err");
   return std::system(full.c_str());
 }
 
@@ -44,7 +38,7 @@ nlohmann::json evalJson(const std::string& data, const std::string& tag, const s
   const std::string dir = test::tempDir(tag);
   const std::string out = dir + "/eval.json";
   const std::string model = test::sourceDir() + "/models/default.smm";
-  const int status = run(quote(semmapBinary()) + " eval " + quote(data) + " --model " + quote(model) + " --json" + extra, out);
+  const int status = run(shellQuote(semmapBinary()) + " eval " + shellQuote(data) + " --model " + shellQuote(model) + " --json" + extra, out);
   EXPECT_EQ(status, 0) << "semmap eval failed; see " << out << ".err";
   return readJson(out);
 }
@@ -87,10 +81,10 @@ TEST(EvalRegression, SyntheticLogMatchesBaseline) {
   const std::string dir = test::tempDir("eval-regression-log");
   const std::string log = dir + "/street.semlog";
   const std::string uri = base.at("regression").at("source").get<std::string>();
-  ASSERT_EQ(run(quote(semmapBinary()) + " record " + quote(uri) + " --out " + quote(log), dir + "/record.txt"), 0)
+  ASSERT_EQ(run(shellQuote(semmapBinary()) + " record " + shellQuote(uri) + " --out " + shellQuote(log), dir + "/record.txt"), 0)
       << "semmap record failed; see " << dir << "/record.txt.err";
   const std::string figures = dir + "/figures";
-  compareWithBaseline(evalJson(log, "eval-regression-sim", " --out " + quote(figures)), base, "synthetic log");
+  compareWithBaseline(evalJson(log, "eval-regression-sim", " --out " + shellQuote(figures)), base, "synthetic log");
   // The figures of --out are real PNGs.
   for (const char* f : {"roc.png", "confusion_voted_classes_precision.png", "confusion_voted_meta_recall.png"}) {
     std::ifstream png(figures + "/" + f, std::ios::binary);

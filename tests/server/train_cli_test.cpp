@@ -17,18 +17,13 @@
 namespace semmap {
 namespace {
 
-std::string semmapBinary() {
-  const char* dir = std::getenv("SEMMAP_BUILD_DIR");
-  if (dir) return std::string(dir) + "/server/semmap";
-  return (std::filesystem::canonical("/proc/self/exe").parent_path().parent_path().parent_path() / "server" / "semmap").string();
-}
-
-std::string quote(const std::string& s) { return "'" + s + "'"; }
+using test::semmapBinary;
+using test::shellQuote;
 
 /// Runs `semmap train ARGS`; returns the exit code, stdout + stderr in `output`.
 int train(const std::string& args, std::string* output) {
   const std::string log = test::tempDir("train-cli") + "/out.txt";
-  const int status = std::system((quote(semmapBinary()) + " train " + args + " > " + quote(log) + " 2>&1").c_str());
+  const int status = std::system((shellQuote(semmapBinary()) + " train " + args + " > " + shellQuote(log) + " 2>&1").c_str());
   std::ifstream in(log);
   std::stringstream ss;
   ss << in.rdbuf();
@@ -47,7 +42,7 @@ const std::string kData = "--data 'sim:street?frames=2&seed=5&width=400&height=1
 TEST(TrainCli, ChoosesTheVoteSegmentationOnItsFramesAndWritesAReadableModel) {
   const std::string dir = test::tempDir("train-cli-model");
   std::string out;
-  ASSERT_EQ(train(kData + " --feature-set extgeom-hog-remission --out " + quote(dir + "/m.smm"), &out), 0) << out;
+  ASSERT_EQ(train(kData + " --feature-set extgeom-hog-remission --out " + shellQuote(dir + "/m.smm"), &out), 0) << out;
   EXPECT_NE(out.find("vote segmentation on 2 frames"), std::string::npos) << out;
   EXPECT_NE(out.find("<- chosen"), std::string::npos) << out;
   const Model m = readModel(dir + "/m.smm");
@@ -59,7 +54,7 @@ TEST(TrainCli, ChoosesTheVoteSegmentationOnItsFramesAndWritesAReadableModel) {
   EXPECT_TRUE(in_grid) << m.segmentation().k;
   EXPECT_FALSE(std::filesystem::exists(dir + "/m.smm.tmp"));
 
-  ASSERT_EQ(train(kData + " --no-vote-tuning --out " + quote(dir + "/plain.smm"), &out), 0) << out;
+  ASSERT_EQ(train(kData + " --no-vote-tuning --out " + shellQuote(dir + "/plain.smm"), &out), 0) << out;
   const Model plain = readModel(dir + "/plain.smm");
   EXPECT_EQ(plain.segmentation().k, VoteSegmentation{}.k);
   EXPECT_TRUE(std::isnan(plain.segmentation().training_accuracy));
