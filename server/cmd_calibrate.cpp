@@ -7,6 +7,7 @@
 //       refines it (optionally from a deliberately perturbed start, to test the refinement).
 // Library work is in pipeline/calib/; this file opens sources, prints and writes files.
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -296,6 +297,35 @@ void printSweepSummary(const calib::SweepPlan& plan, const std::string& mode) {
   std::printf("\n");
 }
 
+std::string formatPerturbation(const Eigen::Vector3d& rpy_deg, const Eigen::Vector3d& xyz_m) {
+  char buf[160];
+  std::snprintf(buf, sizeof buf, "%g,%g,%g,%g,%g,%g", rpy_deg.x(), rpy_deg.y(), rpy_deg.z(), xyz_m.x(), xyz_m.y(),
+                xyz_m.z());
+  return buf;
+}
+
+/// A drift check is for small errors: perturbations past ±30° or ±2 m per axis are usage errors
+/// (a typo, or degrees given as radians' worth of metres); past the search's reach (its widest scan
+/// block, ±3° / ±12 cm by default) the run goes ahead with a warning that it is not expected to
+/// converge.
+void checkPerturbation(const Eigen::Vector3d& rpy_deg, const Eigen::Vector3d& xyz_m) {
+  constexpr double kMaxRotationDeg = 30.0, kMaxTranslationM = 2.0;
+  if (rpy_deg.cwiseAbs().maxCoeff() > kMaxRotationDeg || xyz_m.cwiseAbs().maxCoeff() > kMaxTranslationM)
+    throw cli::UsageError("--perturb: at most ±30° and ±2 m per axis (a drift check corrects small errors; got " +
+                          formatPerturbation(rpy_deg, xyz_m) + ")");
+  double reach_deg = 0.0, reach_m = 0.0;
+  for (const auto& block : calib::DriftRefineOptions::defaultScans())
+    for (int k = 0; k < 3; ++k) {
+      reach_deg = std::max(reach_deg, block.range[k]);
+      reach_m = std::max(reach_m, block.range[k + 3]);
+    }
+  if (rpy_deg.cwiseAbs().maxCoeff() > reach_deg || xyz_m.cwiseAbs().maxCoeff() > reach_m)
+    std::fprintf(stderr,
+                 "semmap calibrate: warning: --perturb %s is past the refinement's reach (±%.1f° / ±%.0f cm per "
+                 "axis); it is not expected to converge\n",
+                 formatPerturbation(rpy_deg, xyz_m).c_str(), reach_deg, reach_m * 100.0);
+}
+
 int runDriftCheck(const cli::ArgParser& args) {
   const std::string path = args.get("PATH");
   const auto source = openSource(path, sourceOptionsFromFlags(args));
@@ -305,6 +335,7 @@ int runDriftCheck(const cli::ArgParser& args) {
     const auto v = args.getDoubles("--perturb", 6, 6);
     rpy << v[0], v[1], v[2];
     xyz << v[3], v[4], v[5];
+    checkPerturbation(rpy, xyz);
   }
   std::vector<Frame> frames;
   std::vector<Eigen::Isometry3d> official;

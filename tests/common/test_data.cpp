@@ -1,10 +1,13 @@
 #include "tests/common/test_data.hpp"
 
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
 
 namespace semmap::test {
 
@@ -36,5 +39,15 @@ std::string semmapBinary() {
 }
 
 std::string shellQuote(const std::string& s) { return "'" + s + "'"; }
+
+int runSemmap(const std::string& args, std::string* output) {
+  const std::string log = tempDir("semmap-run") + "/out.txt";
+  const int status = std::system((shellQuote(semmapBinary()) + " " + args + " > " + shellQuote(log) + " 2>&1").c_str());
+  std::ifstream in(log);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  *output = ss.str();
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
 
 }  // namespace semmap::test

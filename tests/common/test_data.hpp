@@ -35,6 +35,9 @@ std::string tempDir(const std::string& tag);
 std::string semmapBinary();
 /// `s` in single quotes for a shell command line (test paths hold no quotes).
 std::string shellQuote(const std::string& s);
+/// Runs `semmap ARGS` (ARGS as on a shell command line); returns its exit code (-1 when it did
+/// not exit normally) and its stdout + stderr in `output`.
+int runSemmap(const std::string& args, std::string* output);
 
 }  // namespace semmap::test
 

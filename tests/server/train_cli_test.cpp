@@ -7,9 +7,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 #include <string>
-#include <sys/wait.h>
 
 #include "pipeline/model.hpp"
 #include "tests/common/test_data.hpp"
@@ -17,19 +15,9 @@
 namespace semmap {
 namespace {
 
-using test::semmapBinary;
 using test::shellQuote;
 
-/// Runs `semmap train ARGS`; returns the exit code, stdout + stderr in `output`.
-int train(const std::string& args, std::string* output) {
-  const std::string log = test::tempDir("train-cli") + "/out.txt";
-  const int status = std::system((shellQuote(semmapBinary()) + " train " + args + " > " + shellQuote(log) + " 2>&1").c_str());
-  std::ifstream in(log);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  *output = ss.str();
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-}
+int train(const std::string& args, std::string* output) { return test::runSemmap("train " + args, output); }
 
 Model readModel(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
