@@ -166,6 +166,147 @@ DenseMatrix<double> rbfGram(const DenseMatrix<double>& a, const DenseMatrix<doub
   return (d2.array() * -gamma).exp().matrix();
 }
 
+
+/// Each function's orthogonal projection in the RKHS of its gamma onto the centres' span:
+/// (K_ZZ + ridge I) β = K_ZS α.
+std::vector<RbfFunction> projectedFunctions(const RbfBank& exact, const DenseMatrix<double>& pool,
+                                            const DenseMatrix<double>& centres, double ridge) {
+  std::vector<RbfFunction> out;
+  for (const auto& f : exact.functions) {
+    DenseMatrix<double> support(f.basis_index.empty() ? pool.rows() : static_cast<Eigen::Index>(f.basis_index.size()), pool.cols());
+    for (Eigen::Index j = 0; j < support.rows(); ++j)
+      support.row(j) = pool.row(f.basis_index.empty() ? j : f.basis_index[static_cast<std::size_t>(j)]);
+    DenseMatrix<double> kzz = rbfGram(centres, centres, f.gamma);
+    kzz.diagonal().array() += ridge;
+    const Eigen::VectorXd rhs = rbfGram(centres, support, f.gamma) * f.weight;
+    out.push_back(RbfFunction{f.gamma, f.bias, {}, kzz.ldlt().solve(rhs)});
+  }
+  return out;
+}
+
+/// Samples that fit the reduced weights (x, with the exact decision values `target`) and others
+/// that judge them (v, `check`).
+struct FitData {
+  DenseMatrix<double> x;
+  Eigen::MatrixXd target;
+  DenseMatrix<double> v;
+  Eigen::MatrixXd check;
+};
+
+/// Least-squares weights of every function on `centres` at fit.x (one solve per gamma); a
+/// function whose solve is not finite gets an empty vector.
+std::vector<Eigen::VectorXd> fittedWeights(const RbfBank& exact, const DenseMatrix<double>& centres, const FitData& fit,
+                                           double fit_ridge) {
+  std::vector<Eigen::VectorXd> beta(exact.functions.size());
+  std::vector<bool> done(exact.functions.size(), false);
+  for (std::size_t i = 0; i < exact.functions.size(); ++i) {
+    if (done[i]) continue;
+    const double gamma = exact.functions[i].gamma;
+    const DenseMatrix<double> kxz = rbfGram(fit.x, centres, gamma);
+    DenseMatrix<double> normal = kxz.transpose() * kxz;
+    normal.diagonal().array() += fit_ridge * normal.diagonal().mean();
+    const auto solver = normal.ldlt();
+    for (std::size_t j = i; j < exact.functions.size(); ++j) {
+      if (done[j] || exact.functions[j].gamma != gamma) continue;
+      done[j] = true;
+      const auto col = static_cast<Eigen::Index>(j);
+      Eigen::VectorXd b = solver.solve(kxz.transpose() * (fit.target.col(col).array() - exact.functions[j].bias).matrix());
+      if (b.allFinite()) beta[j] = std::move(b);
+    }
+  }
+  return beta;
+}
+
+/// Per function the projection or the fit on `centres`, whichever is closer to the exact values
+/// at the judging samples; `judged_error` = the sum over functions of that mean |error|.
+std::vector<RbfFunction> bestFunctions(const RbfBank& exact, const DenseMatrix<double>& pool,
+                                       const DenseMatrix<double>& centres, const FitData& fit,
+                                       const ReducedSetOptions& options, double* judged_error) {
+  std::vector<RbfFunction> out = projectedFunctions(exact, pool, centres, options.ridge);
+  const std::vector<Eigen::VectorXd> beta = fittedWeights(exact, centres, fit, options.fit_ridge);
+  *judged_error = 0.0;
+  for (std::size_t j = 0; j < out.size(); ++j) {
+    const DenseMatrix<double> kvz = rbfGram(fit.v, centres, out[j].gamma);
+    const auto col = static_cast<Eigen::Index>(j);
+    const double projected_error = ((kvz * out[j].weight).array() + out[j].bias - fit.check.col(col).array()).abs().mean();
+    double error = projected_error;
+    if (beta[j].size() > 0) {
+      const double fitted_error = ((kvz * beta[j]).array() + out[j].bias - fit.check.col(col).array()).abs().mean();
+      if (fitted_error < projected_error) out[j].weight = beta[j], error = fitted_error;
+    }
+    *judged_error += error;
+  }
+  return out;
+}
+
+/// Squared fit error Σ_f Σ_i (K_f(X, Z) β_f + b_f − t_f)² over the functions with weights, and,
+/// when `gradient` is given, its gradient in the centres with β fixed,
+/// ∂/∂z_jd = Σ_i W_ij (x_id − z_jd), W = Σ_f 4 γ_f (r_f β_fᵀ) ∘ K_f,
+/// and the diagonal of the Gauss–Newton matrix, H_jd = Σ_i Q_ij (x_id − z_jd)²,
+/// Q = Σ_f 4 γ_f² K_f² diag(β_f²).
+double fitLoss(const RbfBank& exact, const DenseMatrix<double>& centres, const std::vector<Eigen::VectorXd>& beta,
+               const FitData& fit, DenseMatrix<double>* gradient, DenseMatrix<double>* curvature) {
+  double loss = 0.0;
+  DenseMatrix<double> w, q;
+  if (gradient) w = q = DenseMatrix<double>::Zero(fit.x.rows(), centres.rows());
+  std::vector<bool> done(exact.functions.size(), false);
+  for (std::size_t i = 0; i < exact.functions.size(); ++i) {
+    if (done[i]) continue;
+    const double gamma = exact.functions[i].gamma;
+    const DenseMatrix<double> k = rbfGram(fit.x, centres, gamma);
+    DenseMatrix<double> rb;           // Σ_f r_f β_fᵀ for this gamma
+    Eigen::VectorXd beta_sq;          // Σ_f β_f²
+    if (gradient) rb = DenseMatrix<double>::Zero(k.rows(), k.cols()), beta_sq = Eigen::VectorXd::Zero(k.cols());
+    for (std::size_t j = i; j < exact.functions.size(); ++j) {
+      if (done[j] || exact.functions[j].gamma != gamma) continue;
+      done[j] = true;
+      if (beta[j].size() == 0) continue;
+      const auto col = static_cast<Eigen::Index>(j);
+      const Eigen::VectorXd r = (k * beta[j]).array() + exact.functions[j].bias - fit.target.col(col).array();
+      loss += r.squaredNorm();
+      if (gradient) rb.noalias() += r * beta[j].transpose(), beta_sq += beta[j].cwiseAbs2();
+    }
+    if (gradient) {
+      w.array() += 4.0 * gamma * rb.array() * k.array();
+      q.noalias() += (4.0 * gamma * gamma) * k.cwiseAbs2() * beta_sq.asDiagonal();
+    }
+  }
+  if (gradient) {
+    *gradient = w.transpose() * fit.x - w.colwise().sum().transpose().asDiagonal() * centres;
+    const Eigen::VectorXd q_sum = q.colwise().sum().transpose();
+    *curvature = q.transpose() * fit.x.cwiseAbs2() - 2.0 * centres.cwiseProduct(q.transpose() * fit.x) +
+                 q_sum.asDiagonal() * centres.cwiseAbs2();
+  }
+  return loss;
+}
+
+/// ReducedSetOptions::centre_iterations rounds of: a diagonal Gauss–Newton step in the centres
+/// (weights fixed) with Levenberg–Marquardt damping, the weights refitted.
+DenseMatrix<double> optimiseCentres(const RbfBank& exact, DenseMatrix<double> centres, const FitData& fit,
+                                    const ReducedSetOptions& options) {
+  std::vector<Eigen::VectorXd> beta = fittedWeights(exact, centres, fit, options.fit_ridge);
+  double damping = 0.1;  // relative to the mean curvature
+  for (int round = 0; round < options.centre_iterations; ++round) {
+    DenseMatrix<double> gradient, curvature;
+    const double loss = fitLoss(exact, centres, beta, fit, &gradient, &curvature);
+    if (!std::isfinite(loss) || !gradient.allFinite() || !curvature.allFinite()) break;
+    const double mean_curvature = curvature.mean();
+    if (!(mean_curvature > 0.0)) break;
+    bool moved = false;
+    for (int tries = 0; tries < 12 && !moved; ++tries) {
+      const DenseMatrix<double> trial =
+          centres - (gradient.array() / (curvature.array() + damping * mean_curvature)).matrix();
+      // Variable projection: the trial is judged with its own refitted weights.
+      std::vector<Eigen::VectorXd> trial_beta = fittedWeights(exact, trial, fit, options.fit_ridge);
+      if (fitLoss(exact, trial, trial_beta, fit, nullptr, nullptr) < loss)
+        centres = trial, beta = std::move(trial_beta), moved = true, damping = std::max(damping / 3.0, 1e-6);
+      else
+        damping *= 4.0;
+    }
+    if (!moved) break;
+  }
+  return centres;
+}
 }  // namespace
 
 // ---- FeatureScaling --------------------------------------------------------------------------
@@ -209,6 +350,7 @@ bool ReducedSetOptions::isValid(std::string* why) const {
   if (!(ridge >= 0 && std::isfinite(ridge))) return fail("ridge must be finite and >= 0");
   if (max_fit_samples < 0) return fail("max_fit_samples must be >= 0");
   if (!(fit_ridge > 0 && std::isfinite(fit_ridge))) return fail("fit_ridge must be finite and > 0");
+  if (centre_iterations < 0) return fail("centre_iterations must be >= 0");
   return true;
 }
 
@@ -429,54 +571,35 @@ RbfBank reduceBank(const RbfBank& exact, const ReducedSetOptions& options, const
     return out;
   }
   const DenseMatrix<double> pool = exact.basis.cast<double>();
-  const DenseMatrix<double> centres =
+  DenseMatrix<double> centres =
       kmeansCentres(pool, supportWeights(exact), options.centres, options.kmeans_iterations, options.seed);
-  out.basis = centres.cast<float>();
-  const DenseMatrix<double> centres_f = out.basis.cast<double>();  // project onto what is stored
-  for (const auto& f : exact.functions) {
-    // Orthogonal projection in the RKHS of this gamma: (K_ZZ + ridge I) beta = K_ZS alpha.
-    DenseMatrix<double> support(f.basis_index.empty() ? pool.rows() : static_cast<Eigen::Index>(f.basis_index.size()), pool.cols());
-    for (Eigen::Index j = 0; j < support.rows(); ++j)
-      support.row(j) = pool.row(f.basis_index.empty() ? j : f.basis_index[static_cast<std::size_t>(j)]);
-    DenseMatrix<double> kzz = rbfGram(centres_f, centres_f, f.gamma);
-    kzz.diagonal().array() += options.ridge;
-    const Eigen::VectorXd rhs = rbfGram(centres_f, support, f.gamma) * f.weight;
-    RbfFunction g{f.gamma, f.bias, {}, kzz.ldlt().solve(rhs)};
-    out.functions.push_back(std::move(g));
+  if (!fit_samples || fit_samples->rows() < 2 || options.max_fit_samples == 0) {
+    out.basis = centres.cast<float>();
+    out.functions = projectedFunctions(exact, pool, out.basis.cast<double>(), options.ridge);
+    return out;
   }
-  if (fit_samples && fit_samples->rows() > 1 && options.max_fit_samples > 0) {
-    // Least squares at the samples: min ‖K_XZ β − (f(X) − b)‖² + λ‖β‖², one K_XZ per gamma,
-    // on every other strided sample; the rows in between judge it against the projection, and
-    // each function keeps whichever reproduces the exact decision values better there.
-    const Eigen::Index n = std::min<Eigen::Index>(fit_samples->rows() / 2, options.max_fit_samples);
-    SampleMatrix xs(n, fit_samples->cols()), vs(n, fit_samples->cols());
-    for (Eigen::Index i = 0; i < n; ++i) {
-      const Eigen::Index at = (2 * i) * (fit_samples->rows() / 2) / n;
-      xs.row(i) = fit_samples->row(at);
-      vs.row(i) = fit_samples->row(at + 1);
-    }
-    const DenseMatrix<double> x = xs.cast<double>();
-    const Eigen::MatrixXd target = exact.evaluateExact(xs), check = exact.evaluateExact(vs);
-    const Eigen::MatrixXd projected = out.evaluateExact(vs);
-    std::vector<bool> done(exact.functions.size(), false);
-    for (std::size_t i = 0; i < exact.functions.size(); ++i) {
-      if (done[i]) continue;
-      const double gamma = exact.functions[i].gamma;
-      const DenseMatrix<double> kxz = rbfGram(x, centres_f, gamma), kvz = rbfGram(vs.cast<double>(), centres_f, gamma);
-      DenseMatrix<double> normal = kxz.transpose() * kxz;
-      normal.diagonal().array() += options.fit_ridge * normal.diagonal().mean();
-      const auto solver = normal.ldlt();
-      for (std::size_t j = i; j < exact.functions.size(); ++j) {
-        if (done[j] || exact.functions[j].gamma != gamma) continue;
-        done[j] = true;
-        const auto col = static_cast<Eigen::Index>(j);
-        const double bias = exact.functions[j].bias;
-        const Eigen::VectorXd beta = solver.solve(kxz.transpose() * (target.col(col).array() - bias).matrix());
-        if (!beta.allFinite()) continue;
-        const double fitted_error = ((kvz * beta).array() + bias - check.col(col).array()).abs().mean();
-        const double projected_error = (projected.col(col) - check.col(col)).cwiseAbs().mean();
-        if (fitted_error < projected_error) out.functions[j].weight = beta;
-      }
+  // Least squares at the samples: min ‖K_XZ β − (f(X) − b)‖² + λ‖β‖², one K_XZ per gamma, on
+  // every other strided sample; the rows in between judge it against the projection, and each
+  // function keeps whichever reproduces the exact decision values better there.
+  const Eigen::Index n = std::min<Eigen::Index>(fit_samples->rows() / 2, options.max_fit_samples);
+  SampleMatrix xs(n, fit_samples->cols()), vs(n, fit_samples->cols());
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Index at = (2 * i) * (fit_samples->rows() / 2) / n;
+    xs.row(i) = fit_samples->row(at);
+    vs.row(i) = fit_samples->row(at + 1);
+  }
+  const FitData fit{xs.cast<double>(), exact.evaluateExact(xs), vs.cast<double>(), exact.evaluateExact(vs)};
+  double judged_error = 0.0;
+  out.basis = centres.cast<float>();
+  out.functions = bestFunctions(exact, pool, out.basis.cast<double>(), fit, options, &judged_error);
+  if (options.centre_iterations > 0) {
+    const DenseMatrix<double> moved = optimiseCentres(exact, centres, fit, options);
+    double moved_error = 0.0;
+    const DenseMatrix<double> moved_f = moved.cast<float>().cast<double>();  // judge what is stored
+    auto functions = bestFunctions(exact, pool, moved_f, fit, options, &moved_error);
+    if (moved_error < judged_error) {
+      out.basis = moved.cast<float>();
+      out.functions = std::move(functions);
     }
   }
   return out;

@@ -751,6 +751,7 @@ Model trainModel(const TrainingSet& data, const TrainingOptions& options,
   for (auto& t : pool) t.join();
 
   tell("banks", jobs.size(), jobs.size());
+  std::vector<std::size_t> expert_plan;  // contents.experts[i] was trained on plans[expert_plan[i]]
   for (std::size_t e = 0; e < plans.size(); ++e) {
     Expert expert;
     expert.kind = plans[e].data.config.kind;
@@ -787,9 +788,25 @@ Model trainModel(const TrainingSet& data, const TrainingOptions& options,
       continue;
     }
     expert.exact = makeExactBank(plans[e].data.x, svms);
-    expert.fast = reduceBank(expert.exact, options.fast, &plans[e].data.x);
     contents.experts.push_back(std::move(expert));
+    expert_plan.push_back(e);
   }
+  // The reduced sets (fast kernel) are independent per expert: the same small pool.
+  std::atomic<std::size_t> next_bank{0}, banks_done{0};
+  tell("reduced sets", 0, contents.experts.size());
+  auto reducer = [&] {
+    for (std::size_t i = next_bank++; i < contents.experts.size(); i = next_bank++) {
+      Expert& expert = contents.experts[i];
+      expert.fast = reduceBank(expert.exact, options.fast, &plans[expert_plan[i]].data.x);
+      const std::size_t d = ++banks_done;
+      std::lock_guard<std::mutex> lock(progress_mutex);
+      tell(std::string("reduced set ") + toString(expert.kind) + "/" + toString(expert.branch), d, contents.experts.size());
+    }
+  };
+  pool.clear();
+  for (int t = 1; t < std::min<int>(options.threads, static_cast<int>(contents.experts.size())); ++t) pool.emplace_back(reducer);
+  reducer();
+  for (auto& t : pool) t.join();
   return Model::fromContents(std::move(contents));
 }
 

@@ -215,8 +215,8 @@ struct TrainingOptions {
 };
 
 struct TrainingProgress {
-  std::string stage;           // "ground split", "appearance/ground: tarmac", ...
-  std::size_t done = 0, total = 0;  // classifiers
+  std::string stage;           // "ground split", "appearance/ground: tarmac", "reduced set appearance/ground", ...
+  std::size_t done = 0, total = 0;  // classifiers; for "reduced set ..." stages, experts
 };
 
 /// What was trained, for the CLI's report and the provenance.

@@ -159,6 +159,7 @@ int runTrain(const std::vector<std::string>& raw_args) {
       .option("--min-samples", "N", "classes with fewer samples in an expert's data are not its targets", std::string("100"))
       .option("--grid", "quick|paper", "(C, gamma) search grid, five-fold cross-validation", std::string("quick"))
       .option("--centres", "N", "reduced-set centres per expert for the fast kernel (0 = exact basis in float)", std::string("512"))
+      .option("--centre-iterations", "N", "rounds moving the reduced-set centres to fit the exact decision values at the training samples (0 = k-means centres)", std::string("10"))
       .flag("--no-full-expert", "never train the full expert (geometry x appearance only)")
       .flag("--paper-ground-split", "the paper's two ground thresholds only (no low band for kerbs and steps)")
       .flag("--splitter-texture", "give the appearance ground/non-ground splitter the texture descriptor too (default: colour and position only)")
@@ -195,6 +196,8 @@ int runTrain(const std::vector<std::string>& raw_args) {
   options.splitter_texture = p.has("--splitter-texture");
   options.fast.centres = static_cast<int>(p.getInt("--centres"));
   if (options.fast.centres < 0) throw cli::UsageError("--centres must be >= 0");
+  options.fast.centre_iterations = static_cast<int>(p.getInt("--centre-iterations"));
+  if (options.fast.centre_iterations < 0) throw cli::UsageError("--centre-iterations must be >= 0");
   std::string why;
   if (!options.isValid(&why)) throw cli::UsageError(why);
   std::string command = "semmap train";
@@ -215,9 +218,16 @@ int runTrain(const std::vector<std::string>& raw_args) {
   std::unique_ptr<cli::Progress> bar;
   TrainingReport report;
   const auto start = std::chrono::steady_clock::now();
+  std::string bar_label;
   Model model = trainModel(set, options, [&](const TrainingProgress& tp) {
     if (tp.total == 0) return;
-    if (!bar) bar = std::make_unique<cli::Progress>("training classifiers", tp.total);
+    // Two counted stages: the classifiers, then the experts' reduced sets (fast kernel).
+    const std::string label = tp.stage.rfind("reduced set", 0) == 0 ? "fitting reduced sets" : "training classifiers";
+    if (!bar || label != bar_label) {
+      if (bar) bar->finish();
+      bar = std::make_unique<cli::Progress>(label, tp.total);
+      bar_label = label;
+    }
     bar->set(tp.done);
   }, &report);
   if (bar) bar->finish();

@@ -122,10 +122,6 @@ TEST(Svm, ReducedSetFittedAtTheSamplesIsCloserThanTheProjection) {
   const Eigen::MatrixXd fp = projected.evaluateFast(test.x).cast<double>(), ff = fitted.evaluateFast(test.x).cast<double>();
   for (Eigen::Index k = 0; k < 2; ++k) {
     const double err_projected = (fe.col(k) - fp.col(k)).cwiseAbs().mean(), err_fitted = (fe.col(k) - ff.col(k)).cwiseAbs().mean();
-
-
-
-
     EXPECT_LT(err_fitted, err_projected) << "function " << k;
     int agree = 0;
     for (Eigen::Index i = 0; i < fe.rows(); ++i) agree += (fe(i, k) > 0) == (ff(i, k) > 0);
@@ -134,6 +130,28 @@ TEST(Svm, ReducedSetFittedAtTheSamplesIsCloserThanTheProjection) {
   // No samples (or max_fit_samples 0): the projection, unchanged.
   options.max_fit_samples = 0;
   EXPECT_EQ(reduceBank(exact, options, &train.x).functions[0].weight, projected.functions[0].weight);
+}
+
+TEST(Svm, ReducedSetCentresMovedAtTheSamplesAreCloserStill) {
+  const Data train = shells(1500, 5, 7), test = shells(1000, 5, 8);
+  const RbfBank exact = makeExactBank(train.x, {trainRbfSvm(train.x, train.y, SvmParams{4.0, 1.0}),
+                                                trainRbfSvm(train.x, train.y, SvmParams{1.0, 0.5})});
+  ReducedSetOptions options;
+  options.centres = 24;
+  options.centre_iterations = 0;
+  const RbfBank fitted = reduceBank(exact, options, &train.x);
+  options.centre_iterations = 10;
+  const RbfBank moved = reduceBank(exact, options, &train.x);
+  ASSERT_EQ(moved.basis.rows(), 24);
+  ASSERT_TRUE(moved.isValid());
+  EXPECT_GT((moved.basis - fitted.basis).cwiseAbs().maxCoeff(), 1e-3f) << "the centres did not move";
+  // On samples neither saw, the moved centres reproduce the exact functions better.
+  const Eigen::MatrixXd fe = exact.evaluateExact(test.x);
+  const Eigen::MatrixXd ff = fitted.evaluateFast(test.x).cast<double>(), fm = moved.evaluateFast(test.x).cast<double>();
+  const double err_fitted = (fe - ff).cwiseAbs().mean(), err_moved = (fe - fm).cwiseAbs().mean();
+  EXPECT_LT(err_moved, 0.9 * err_fitted) << "fitted " << err_fitted << " moved " << err_moved;
+  // Without samples there is nothing to move the centres towards: k-means and the projection.
+  EXPECT_EQ(reduceBank(exact, options).basis, reduceBank(exact, ReducedSetOptions{.centres = 24}).basis);
 }
 
 TEST(Svm, StratifiedFoldsKeepTheClassRatio) {
