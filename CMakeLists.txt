@@ -14,6 +14,23 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 option(SEMMAP_BUILD_TESTS "Build the GoogleTest suites" ON)
+# Code for the CPU that builds it (AVX2 / FMA where it has them): the fast kernel's float GEMM is
+# ~2.3x faster, a KITTI frame labels in ~0.7x the time (README, "Measured"). Turn it off for
+# binaries that must run on other, older x86-64 CPUs. Eigen's alignment is pinned to 16 bytes
+# either way, so every translation unit — ours and the Debian-built PCL and OpenCV — agrees on the
+# layout of fixed-size Eigen members and on how aligned heap blocks are freed. (A ccache directory
+# shared between machines of different CPUs would mix their objects: keep it per machine, as
+# scripts/build does.) The flags go into CMAKE_CXX_FLAGS so that they precede every target's own.
+option(SEMMAP_NATIVE "Optimise for the build machine's CPU (-march=native)" ON)
+set(SEMMAP_CPU_FLAGS "-DEIGEN_MAX_ALIGN_BYTES=16 -DEIGEN_MAX_STATIC_ALIGN_BYTES=16")
+if(SEMMAP_NATIVE)
+  include(CheckCXXCompilerFlag)
+  check_cxx_compiler_flag(-march=native SEMMAP_HAS_MARCH_NATIVE)
+  if(SEMMAP_HAS_MARCH_NATIVE)
+    set(SEMMAP_CPU_FLAGS "-march=native ${SEMMAP_CPU_FLAGS}")
+  endif()
+endif()
+string(APPEND CMAKE_CXX_FLAGS " ${SEMMAP_CPU_FLAGS}")
 option(SEMMAP_BUILD_BENCH "Build the Google Benchmark suites" ON)
 
 find_program(CCACHE_PROGRAM ccache)
