@@ -14,6 +14,7 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 option(SEMMAP_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(SEMMAP_BUILD_BENCH "Build the Google Benchmark suites" ON)
 # Code for the CPU that builds it (AVX2 / FMA where it has them): the fast kernel's float GEMM is
 # ~2.3x faster, a KITTI frame labels in ~0.7x the time (README, "Measured"). Turn it off for
 # binaries that must run on other, older x86-64 CPUs. Eigen's alignment is pinned to 16 bytes
@@ -31,7 +32,6 @@ if(SEMMAP_NATIVE)
   endif()
 endif()
 string(APPEND CMAKE_CXX_FLAGS " ${SEMMAP_CPU_FLAGS}")
-option(SEMMAP_BUILD_BENCH "Build the Google Benchmark suites" ON)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)

@@ -166,7 +166,6 @@ DenseMatrix<double> rbfGram(const DenseMatrix<double>& a, const DenseMatrix<doub
   return (d2.array() * -gamma).exp().matrix();
 }
 
-
 /// Each function's orthogonal projection in the RKHS of its gamma onto the centres' span:
 /// (K_ZZ + ridge I) β = K_ZS α.
 std::vector<RbfFunction> projectedFunctions(const RbfBank& exact, const DenseMatrix<double>& pool,
@@ -280,8 +279,10 @@ double fitLoss(const RbfBank& exact, const DenseMatrix<double>& centres, const s
   return loss;
 }
 
-/// ReducedSetOptions::centre_iterations rounds of: a diagonal Gauss–Newton step in the centres
-/// (weights fixed) with Levenberg–Marquardt damping, the weights refitted.
+/// ReducedSetOptions::centre_iterations rounds of a diagonal Gauss–Newton step in the centres
+/// (gradient and curvature with the weights fixed), damped Levenberg–Marquardt style; a trial is
+/// accepted when its loss with its own refitted weights is lower (with the weights held fixed the
+/// steps must be ~10⁻⁴ kernel widths: least-squares weights cancel in pairs).
 DenseMatrix<double> optimiseCentres(const RbfBank& exact, DenseMatrix<double> centres, const FitData& fit,
                                     const ReducedSetOptions& options) {
   std::vector<Eigen::VectorXd> beta = fittedWeights(exact, centres, fit, options.fit_ridge);
@@ -307,6 +308,7 @@ DenseMatrix<double> optimiseCentres(const RbfBank& exact, DenseMatrix<double> ce
   }
   return centres;
 }
+
 }  // namespace
 
 // ---- FeatureScaling --------------------------------------------------------------------------

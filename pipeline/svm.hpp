@@ -136,11 +136,11 @@ struct ReducedSetOptions {
   int max_fit_samples = 6000;
   /// Ridge of the least-squares fit, relative to the mean diagonal of KᵀK.
   double fit_ridge = 1e-6;
-  /// With samples: rounds of moving the centres themselves down the gradient of the fit's squared
-  /// error at the fit samples (each round: one step with a backtracking line search, then the
-  /// weights refitted), after Burges' reduced-set method; the moved centres are kept only when
-  /// they reproduce the exact values better at the judging samples. 0 = k-means centres only.
-  /// Each trial step is judged with its own refitted weights (variable projection).
+  /// With samples: rounds of moving the centres themselves to lower the fit's squared error at
+  /// the fit samples, after Burges' reduced-set method — each round one diagonal Gauss–Newton
+  /// step with Levenberg–Marquardt damping, every trial judged with its own refitted weights
+  /// (variable projection). The moved centres are kept only when they reproduce the exact values
+  /// better at the judging samples. 0 = k-means centres only.
   int centre_iterations = 10;
 
   bool isValid(std::string* why = nullptr) const;

@@ -305,9 +305,8 @@ std::string formatPerturbation(const Eigen::Vector3d& rpy_deg, const Eigen::Vect
 }
 
 /// A drift check is for small errors: perturbations past ±30° or ±2 m per axis are usage errors
-/// (a typo, or degrees given as radians' worth of metres); past the search's reach (its widest scan
-/// block, ±3° / ±12 cm by default) the run goes ahead with a warning that it is not expected to
-/// converge.
+/// (a typo or the wrong units); past the search's reach (its widest scan block, ±3° / ±12 cm by
+/// default) the run goes ahead with a warning that it is not expected to converge.
 void checkPerturbation(const Eigen::Vector3d& rpy_deg, const Eigen::Vector3d& xyz_m) {
   constexpr double kMaxRotationDeg = 30.0, kMaxTranslationM = 2.0;
   if (rpy_deg.cwiseAbs().maxCoeff() > kMaxRotationDeg || xyz_m.cwiseAbs().maxCoeff() > kMaxTranslationM)
