@@ -192,22 +192,33 @@ struct FitData {
   Eigen::MatrixXd check;
 };
 
+/// The bank's functions grouped by gamma (one kernel matrix serves a group), in first-seen order.
+struct GammaGroup {
+  double gamma;
+  std::vector<std::size_t> functions;
+};
+std::vector<GammaGroup> gammaGroups(const RbfBank& bank) {
+  std::vector<GammaGroup> groups;
+  for (std::size_t k = 0; k < bank.functions.size(); ++k) {
+    const double gamma = bank.functions[k].gamma;
+    auto it = std::find_if(groups.begin(), groups.end(), [&](const GammaGroup& g) { return g.gamma == gamma; });
+    if (it == groups.end()) it = groups.insert(groups.end(), GammaGroup{gamma, {}});
+    it->functions.push_back(k);
+  }
+  return groups;
+}
+
 /// Least-squares weights of every function on `centres` at fit.x (one solve per gamma); a
 /// function whose solve is not finite gets an empty vector.
 std::vector<Eigen::VectorXd> fittedWeights(const RbfBank& exact, const DenseMatrix<double>& centres, const FitData& fit,
                                            double fit_ridge) {
   std::vector<Eigen::VectorXd> beta(exact.functions.size());
-  std::vector<bool> done(exact.functions.size(), false);
-  for (std::size_t i = 0; i < exact.functions.size(); ++i) {
-    if (done[i]) continue;
-    const double gamma = exact.functions[i].gamma;
-    const DenseMatrix<double> kxz = rbfGram(fit.x, centres, gamma);
+  for (const auto& group : gammaGroups(exact)) {
+    const DenseMatrix<double> kxz = rbfGram(fit.x, centres, group.gamma);
     DenseMatrix<double> normal = kxz.transpose() * kxz;
     normal.diagonal().array() += fit_ridge * normal.diagonal().mean();
     const auto solver = normal.ldlt();
-    for (std::size_t j = i; j < exact.functions.size(); ++j) {
-      if (done[j] || exact.functions[j].gamma != gamma) continue;
-      done[j] = true;
+    for (const std::size_t j : group.functions) {
       const auto col = static_cast<Eigen::Index>(j);
       Eigen::VectorXd b = solver.solve(kxz.transpose() * (fit.target.col(col).array() - exact.functions[j].bias).matrix());
       if (b.allFinite()) beta[j] = std::move(b);
@@ -224,16 +235,18 @@ std::vector<RbfFunction> bestFunctions(const RbfBank& exact, const DenseMatrix<d
   std::vector<RbfFunction> out = projectedFunctions(exact, pool, centres, options.ridge);
   const std::vector<Eigen::VectorXd> beta = fittedWeights(exact, centres, fit, options.fit_ridge);
   *judged_error = 0.0;
-  for (std::size_t j = 0; j < out.size(); ++j) {
-    const DenseMatrix<double> kvz = rbfGram(fit.v, centres, out[j].gamma);
-    const auto col = static_cast<Eigen::Index>(j);
-    const double projected_error = ((kvz * out[j].weight).array() + out[j].bias - fit.check.col(col).array()).abs().mean();
-    double error = projected_error;
-    if (beta[j].size() > 0) {
-      const double fitted_error = ((kvz * beta[j]).array() + out[j].bias - fit.check.col(col).array()).abs().mean();
-      if (fitted_error < projected_error) out[j].weight = beta[j], error = fitted_error;
+  for (const auto& group : gammaGroups(exact)) {
+    const DenseMatrix<double> kvz = rbfGram(fit.v, centres, group.gamma);
+    for (const std::size_t j : group.functions) {
+      const auto col = static_cast<Eigen::Index>(j);
+      const double projected_error = ((kvz * out[j].weight).array() + out[j].bias - fit.check.col(col).array()).abs().mean();
+      double error = projected_error;
+      if (beta[j].size() > 0) {
+        const double fitted_error = ((kvz * beta[j]).array() + out[j].bias - fit.check.col(col).array()).abs().mean();
+        if (fitted_error < projected_error) out[j].weight = beta[j], error = fitted_error;
+      }
+      *judged_error += error;
     }
-    *judged_error += error;
   }
   return out;
 }
@@ -248,17 +261,13 @@ double fitLoss(const RbfBank& exact, const DenseMatrix<double>& centres, const s
   double loss = 0.0;
   DenseMatrix<double> w, q;
   if (gradient) w = q = DenseMatrix<double>::Zero(fit.x.rows(), centres.rows());
-  std::vector<bool> done(exact.functions.size(), false);
-  for (std::size_t i = 0; i < exact.functions.size(); ++i) {
-    if (done[i]) continue;
-    const double gamma = exact.functions[i].gamma;
+  for (const auto& group : gammaGroups(exact)) {
+    const double gamma = group.gamma;
     const DenseMatrix<double> k = rbfGram(fit.x, centres, gamma);
     DenseMatrix<double> rb;           // Σ_f r_f β_fᵀ for this gamma
     Eigen::VectorXd beta_sq;          // Σ_f β_f²
     if (gradient) rb = DenseMatrix<double>::Zero(k.rows(), k.cols()), beta_sq = Eigen::VectorXd::Zero(k.cols());
-    for (std::size_t j = i; j < exact.functions.size(); ++j) {
-      if (done[j] || exact.functions[j].gamma != gamma) continue;
-      done[j] = true;
+    for (const std::size_t j : group.functions) {
       if (beta[j].size() == 0) continue;
       const auto col = static_cast<Eigen::Index>(j);
       const Eigen::VectorXd r = (k * beta[j]).array() + exact.functions[j].bias - fit.target.col(col).array();
@@ -511,19 +520,16 @@ Eigen::MatrixXf RbfBank::evaluateFast(const SampleMatrix& samples) const {
   const Eigen::VectorXf z_sq = z.rowwise().squaredNorm();
   // Functions with the same gamma share one kernel block: one vectorised exp per gamma and one
   // GEMM with their dense float weights (zeros where a function does not use a basis row).
-  struct GammaGroup {
+  struct KernelBlock {
     float gamma;
     std::vector<Eigen::Index> columns;  // output columns
     DenseMatrix<float> weights;         // basis rows × functions
     Eigen::RowVectorXf bias;
   };
-  std::vector<GammaGroup> groups;
-  for (std::size_t k = 0; k < functions.size(); ++k) {
-    const auto gamma = static_cast<float>(functions[k].gamma);
-    auto it = std::find_if(groups.begin(), groups.end(), [&](const GammaGroup& g) { return g.gamma == gamma; });
-    if (it == groups.end()) it = groups.insert(groups.end(), GammaGroup{gamma, {}, {}, {}});
-    it->columns.push_back(static_cast<Eigen::Index>(k));
-  }
+  std::vector<KernelBlock> groups;
+  for (const auto& group : gammaGroups(*this))
+    groups.push_back(KernelBlock{static_cast<float>(group.gamma),
+                                 std::vector<Eigen::Index>(group.functions.begin(), group.functions.end()), {}, {}});
   for (auto& g : groups) {
     g.weights = DenseMatrix<float>::Zero(basis.rows(), static_cast<Eigen::Index>(g.columns.size()));
     g.bias.resize(static_cast<Eigen::Index>(g.columns.size()));
@@ -573,7 +579,7 @@ RbfBank reduceBank(const RbfBank& exact, const ReducedSetOptions& options, const
     return out;
   }
   const DenseMatrix<double> pool = exact.basis.cast<double>();
-  DenseMatrix<double> centres =
+  const DenseMatrix<double> centres =
       kmeansCentres(pool, supportWeights(exact), options.centres, options.kmeans_iterations, options.seed);
   if (!fit_samples || fit_samples->rows() < 2 || options.max_fit_samples == 0) {
     out.basis = centres.cast<float>();

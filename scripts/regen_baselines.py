@@ -2,7 +2,7 @@
 """Regenerates tests/data/baselines/*.json with the current models/default.smm: runs each
 baseline's own 'regenerate' command (stored in it) and keeps its 'regression' block.
 Usage (from the repository root, after scripts/build): python3 scripts/regen_baselines.py"""
-import json, os, pathlib, subprocess, sys
+import json, pathlib, subprocess, sys
 
 root = pathlib.Path(__file__).resolve().parent.parent
 semmap = root / "build" / "server" / "semmap"

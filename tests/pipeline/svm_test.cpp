@@ -108,10 +108,14 @@ TEST(Svm, ReducedSetKeepsDecisions) {
   EXPECT_GT(accuracy(ff.cast<double>(), test.y), accuracy(fe, test.y) - 0.02);
 }
 
+/// Two SVMs of different (C, gamma) on the same data: one bank, two gamma groups.
+RbfBank twoWidthBank(const Data& train) {
+  return makeExactBank(train.x, {trainRbfSvm(train.x, train.y, SvmParams{4.0, 1.0}), trainRbfSvm(train.x, train.y, SvmParams{1.0, 0.5})});
+}
+
 TEST(Svm, ReducedSetFittedAtTheSamplesIsCloserThanTheProjection) {
   const Data train = shells(1500, 5, 7), test = shells(1000, 5, 8);
-  const RbfBank exact = makeExactBank(train.x, {trainRbfSvm(train.x, train.y, SvmParams{4.0, 1.0}),
-                                                trainRbfSvm(train.x, train.y, SvmParams{1.0, 0.5})});
+  const RbfBank exact = twoWidthBank(train);
   ReducedSetOptions options;
   options.centres = 48;
   const RbfBank projected = reduceBank(exact, options);
@@ -134,8 +138,7 @@ TEST(Svm, ReducedSetFittedAtTheSamplesIsCloserThanTheProjection) {
 
 TEST(Svm, ReducedSetCentresMovedAtTheSamplesAreCloserStill) {
   const Data train = shells(1500, 5, 7), test = shells(1000, 5, 8);
-  const RbfBank exact = makeExactBank(train.x, {trainRbfSvm(train.x, train.y, SvmParams{4.0, 1.0}),
-                                                trainRbfSvm(train.x, train.y, SvmParams{1.0, 0.5})});
+  const RbfBank exact = twoWidthBank(train);
   ReducedSetOptions options;
   options.centres = 24;
   options.centre_iterations = 0;
