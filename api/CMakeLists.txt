@@ -21,6 +21,7 @@ target_sources(semmap_api PRIVATE
   metrics.cpp
   query.cpp
   request_head.cpp
+  rate_governor.cpp
   request_pacer.cpp
   server.cpp
 )

@@ -355,6 +355,10 @@ bool ConnectionOptions::isValid(std::string* why) const {
   if (max_active_requests > 4096) return fail("max_active_requests must be 0..4096");
   if (!(std::isfinite(max_requests_per_s) && max_requests_per_s >= 0 && max_requests_per_s <= 1e7))
     return fail("max_requests_per_s must be 0..1e7");
+  if (!(std::isfinite(min_requests_per_s) && min_requests_per_s >= 0 && min_requests_per_s <= max_requests_per_s))
+    return fail("min_requests_per_s must be 0..max_requests_per_s");
+  if (min_requests_per_s > 0 && max_requests_per_s <= 0)
+    return fail("min_requests_per_s needs max_requests_per_s");
   if (request_burst == 0 || request_burst > 1'000'000) return fail("request_burst must be 1..1000000");
   if (!(std::isfinite(request_tick_ms) && request_tick_ms >= 0 && request_tick_ms <= 100))
     return fail("request_tick_ms must be 0..100");

@@ -51,6 +51,10 @@ class GuardedServer : public httplib::Server {
   /// once; listen_after_bind() returns when the last connection thread is done.
   void shutdownGracefully();
 
+  /// The request-rate cap, or null when there is none (ConnectionOptions::max_requests_per_s
+  /// = 0). Its rate may be changed at any time (RequestPacer::setRate).
+  RequestPacer* pacer() { return pacer_.get(); }
+
   /// Connections being served right now (for tests and metrics).
   std::size_t activeConnections() const { return active_.load(); }
 

@@ -31,6 +31,10 @@ struct ConnectionOptions {
   /// machine's CPU idle rather than busy with queries beyond the cap, so the pipeline gets it
   /// at normal priority, and requests within the cap keep their latency (README "Measured").
   double max_requests_per_s = 0;
+  /// Floor of an adaptive cap: with max_requests_per_s > 0 and this > 0, the server's owner may
+  /// lower the cap down to here and raise it back (semmapd does, while its pipeline falls behind
+  /// and keeps up again: api/rate_governor.hpp, docs/api.md). 0 = the cap stays fixed.
+  double min_requests_per_s = 0;
   /// Requests allowed back to back before the cap spaces them (≥ 1).
   std::size_t request_burst = 32;
   /// With the cap, requests waiting for their slot wake on a grid of this period (ms; 0 =

@@ -126,7 +126,9 @@ void RouteMetrics::observe(int status, double seconds) {
   latency_[s >= 500 ? 2 : (s >= 400 ? 1 : 0)].observe(seconds);
 }
 
-Metrics::Metrics() : drift_bits_(std::bit_cast<std::uint64_t>(std::numeric_limits<double>::quiet_NaN())) {}
+Metrics::Metrics()
+    : drift_bits_(std::bit_cast<std::uint64_t>(std::numeric_limits<double>::quiet_NaN())),
+      rate_cap_bits_(std::bit_cast<std::uint64_t>(std::numeric_limits<double>::quiet_NaN())) {}
 
 void Metrics::frameDropped(std::string_view reason) {
   std::lock_guard lock(mutex_);
@@ -141,6 +143,16 @@ std::uint64_t Metrics::framesDropped() const {
   for (const auto& [reason, count] : dropped_) n += count;
   return n;
 }
+
+std::uint64_t Metrics::framesDropped(std::string_view reason) const {
+  std::lock_guard lock(mutex_);
+  const auto it = dropped_.find(reason);
+  return it == dropped_.end() ? 0 : it->second;
+}
+
+void Metrics::setRequestRateCap(double per_s) { rate_cap_bits_.store(std::bit_cast<std::uint64_t>(per_s)); }
+
+double Metrics::requestRateCap() const { return std::bit_cast<double>(rate_cap_bits_.load()); }
 
 void Metrics::observeStage(std::string_view stage, double seconds) {
   Histogram* h = nullptr;
@@ -206,6 +218,12 @@ std::string Metrics::renderPrometheus() const {
   header(out, "semmap_calibration_drift_score", "gauge",
          "Camera-lidar calibration drift score from the drift check (NaN until measured).");
   sample(out, "semmap_calibration_drift_score", "", driftScore());
+  if (const double cap = requestRateCap(); !std::isnan(cap)) {
+    header(out, "semmap_http_request_rate_cap", "gauge",
+           "Requests per second the server starts at most now (http.max_requests_per_s; lowered while the "
+           "pipeline falls behind when http.min_requests_per_s is set).");
+    sample(out, "semmap_http_request_rate_cap", "", cap);
+  }
   header(out, "process_cpu_seconds_total", "counter", "User and system CPU time of the process.");
   sample(out, "process_cpu_seconds_total", "", processCpuSeconds());
   header(out, "semmap_thread_cpu_seconds", "gauge",

@@ -86,10 +86,18 @@ class Metrics {
   void setDriftScore(double score);
   double driftScore() const;
 
+  // ---- HTTP rate cap ----
+  /// The query-rate cap in effect (semmap_http_request_rate_cap); NaN (not exported) until set.
+  void setRequestRateCap(double per_s);
+  double requestRateCap() const;
+
   std::size_t queueDepth() const { return queue_depth_.load(); }
+  std::size_t queueCapacity() const { return queue_capacity_.load(); }
   std::uint64_t framesIn() const { return frames_in_.load(); }
   std::uint64_t framesFused() const { return frames_fused_.load(); }
   std::uint64_t framesDropped() const;
+  /// Frames dropped for one reason ("queue_full", ...).
+  std::uint64_t framesDropped(std::string_view reason) const;
 
   /// The whole registry in Prometheus text format, with the process's CPU time
   /// (`process_cpu_seconds_total`) and that of its live threads by name
@@ -101,6 +109,7 @@ class Metrics {
   std::atomic<std::uint64_t> frames_in_{0}, frames_labelled_{0}, frames_fused_{0}, frames_failed_{0};
   std::atomic<std::size_t> queue_depth_{0}, queue_capacity_{0};
   std::atomic<std::uint64_t> drift_bits_;
+  std::atomic<std::uint64_t> rate_cap_bits_;
 
   mutable std::mutex mutex_;  // guards the maps below (their values lock themselves)
   std::map<std::string, std::uint64_t, std::less<>> dropped_;

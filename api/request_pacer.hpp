@@ -34,13 +34,22 @@ class RequestPacer {
   /// after it.
   Clock::time_point wakeTime(Clock::time_point slot) const;
 
+  /// Changes the rate from now on (the burst stays); slots already handed out keep their time.
+  /// Thread-safe, lock-free. Precondition: rate_per_s > 0 and finite.
+  void setRate(double rate_per_s);
+  /// The rate in effect [requests/s].
+  double rate() const;
+
   /// reserve(Clock::now()), then sleeps until wakeTime() of that slot, or until `*stop` turns true (checked
   /// every 20 ms: a low cap with many clients may mean long waits). Returns the time waited.
   Clock::duration wait(const std::atomic<bool>* stop = nullptr);
 
  private:
-  std::int64_t interval_ns_;   // T = 1 / rate
-  std::int64_t tolerance_ns_;  // τ = (burst − 1) · T
+  std::size_t burst_;
+  /// T = 1 / rate and τ = (burst − 1) · T, set together by setRate (a reader may see one
+  /// from before and one from after a change: a slot off by one interval, once).
+  std::atomic<std::int64_t> interval_ns_;
+  std::atomic<std::int64_t> tolerance_ns_;
   std::int64_t tick_ns_;       // wake-up grid; 0 = none
   /// Theoretical arrival time of the next request [ns since the clock's epoch].
   std::atomic<std::int64_t> tat_ns_;

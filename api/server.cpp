@@ -2,7 +2,9 @@
 
 #include <httplib.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <fstream>
 #include <map>
 #include <sstream>
@@ -390,5 +392,20 @@ void ApiServer::stop() {
 }
 
 int ApiServer::port() const { return impl_->port; }
+
+std::optional<double> ApiServer::requestRateCap() const {
+  const RequestPacer* pacer = impl_->guarded_ ? impl_->guarded_->pacer() : nullptr;
+  if (!pacer) return std::nullopt;
+  return pacer->rate();
+}
+
+bool ApiServer::setRequestRateCap(double per_s) {
+  RequestPacer* pacer = impl_->guarded_ ? impl_->guarded_->pacer() : nullptr;
+  if (!pacer || !std::isfinite(per_s)) return false;
+  const ConnectionOptions& c = impl_->options.connection;
+  const double floor = c.min_requests_per_s > 0 ? c.min_requests_per_s : 1.0;
+  pacer->setRate(std::clamp(per_s, std::min(floor, c.max_requests_per_s), c.max_requests_per_s));
+  return true;
+}
 
 }  // namespace semmap::api

@@ -12,6 +12,7 @@
 // FrameSink, so queries never wait for a frame to be labelled.
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -77,6 +78,12 @@ class ApiServer {
   /// Stops accepting; requests in flight finish. Safe from any thread, idempotent.
   void stop();
   int port() const;
+  /// The request-rate cap in effect [requests/s]; nullopt when the server has none (no
+  /// ConnectionOptions::max_requests_per_s, or the kHttplibDefaults profile).
+  std::optional<double> requestRateCap() const;
+  /// Changes the cap (clamped to ConnectionOptions' min_requests_per_s..max_requests_per_s when
+  /// a floor is set, else to (0, max]); false when the server has none. Safe from any thread.
+  bool setRequestRateCap(double per_s);
 
  private:
   struct Impl;

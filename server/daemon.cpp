@@ -25,6 +25,7 @@
 #include <unordered_map>
 
 #include "api/frame_sink.hpp"
+#include "api/rate_governor.hpp"
 #include "drivers/source.hpp"
 #include "pipeline/error.hpp"
 #include "pipeline/labeller.hpp"
@@ -175,6 +176,7 @@ void readHttp(Section s, api::ApiOptions& h) {
   s.readNumber("max_waiting_connections", c.max_waiting_connections, 0, 1'000'000);
   s.readNumber("max_active_requests", c.max_active_requests, 0, 4096);
   s.readNumber("max_requests_per_s", c.max_requests_per_s, 0, 1e7);
+  s.readNumber("min_requests_per_s", c.min_requests_per_s, 0, 1e7);
   s.readNumber("request_burst", c.request_burst, 1, 1e6);
   s.readNumber("request_tick_ms", c.request_tick_ms, 0, 100);
   s.readNumber("listen_backlog", c.listen_backlog, 1, 65535);
@@ -697,6 +699,7 @@ struct Daemon::Impl {
     api = std::make_unique<api::ApiServer>(*map, metrics, ingest.get(), config.http,
                                            [this](const std::string& line) { log(line); });
     port = api->bind();
+    if (const auto cap = api->requestRateCap()) metrics.setRequestRateCap(*cap);
   }
 
   DaemonConfig config;
@@ -849,10 +852,7 @@ struct Daemon::Impl {
       feedSource();
     });
 
-    {
-      std::unique_lock lock(stop_mutex);
-      stop_cv.wait(lock, [&] { return stop_requested; });
-    }
+    waitForStopGoverningRate();
     log("stopping: no new connections or frames; finishing requests and frames in hand");
     if (feeder.joinable()) feeder.join();
     api->stop();
@@ -868,6 +868,33 @@ struct Daemon::Impl {
         std::to_string(metrics.framesDropped()) + " dropped); map holds " + std::to_string(info.frames) + " frames");
     return 0;
   }
+
+  /// Waits for requestStop(). Meanwhile, with an adaptive cap (http.min_requests_per_s) and a
+  /// pipeline, adjusts the query-rate cap once a second to what the pipeline leaves
+  /// (api/rate_governor.hpp).
+  void waitForStopGoverningRate() {
+    const auto& c = config.http.connection;
+    std::optional<api::RateGovernor> governor;
+    if (api->requestRateCap() && ingest && c.min_requests_per_s > 0) {
+      governor.emplace(api::RateGovernorOptions{c.min_requests_per_s, c.max_requests_per_s});
+      log("query cap adapts between " + std::to_string(static_cast<long>(c.min_requests_per_s)) + " and " +
+          std::to_string(static_cast<long>(c.max_requests_per_s)) + " requests/s to what labelling leaves");
+    }
+    std::unique_lock lock(stop_mutex);
+    while (!stop_requested) {
+      if (!governor) {
+        stop_cv.wait(lock, [&] { return stop_requested; });
+        break;
+      }
+      if (stop_cv.wait_for(lock, kRateGovernorPeriod, [&] { return stop_requested; })) break;
+      const double rate = governor->update(
+          {metrics.framesDropped("queue_full"), metrics.queueDepth(), metrics.queueCapacity()});
+      api->setRequestRateCap(rate);
+      metrics.setRequestRateCap(*api->requestRateCap());
+    }
+  }
+
+  static constexpr std::chrono::milliseconds kRateGovernorPeriod{1000};
 
   void requestStop() {
     std::lock_guard lock(stop_mutex);

@@ -9,6 +9,7 @@ target_sources(semmap_api_tests PRIVATE
   export_files_test.cpp
   frame_codec_test.cpp
   guarded_server_test.cpp
+  rate_governor_test.cpp
   request_pacer_test.cpp
   json_writer_test.cpp
   json_codec_test.cpp

@@ -347,11 +347,35 @@ TEST(GuardedServer, CapsTheRequestRate) {
   ConnectionOptions no_burst = fastOptions();
   no_burst.request_burst = 0;
   EXPECT_FALSE(no_burst.isValid());
+  ConnectionOptions floor_without_cap = fastOptions();
+  floor_without_cap.min_requests_per_s = 100;
+  EXPECT_FALSE(floor_without_cap.isValid());
+  ConnectionOptions floor_above_cap = fastOptions();
+  floor_above_cap.max_requests_per_s = 100;
+  floor_above_cap.min_requests_per_s = 200;
+  EXPECT_FALSE(floor_above_cap.isValid());
+  floor_above_cap.min_requests_per_s = 50;
+  EXPECT_TRUE(floor_above_cap.isValid());
   for (const double bad_tick : {-1.0, std::nan(""), 101.0}) {
     ConnectionOptions bad = fastOptions();
     bad.request_tick_ms = bad_tick;
     EXPECT_FALSE(bad.isValid()) << bad_tick;
   }
+}
+
+TEST(GuardedServer, ACapLoweredWhileServingSpacesTheNextRequests) {
+  ConnectionOptions capped = fastOptions();
+  capped.max_requests_per_s = 1000;
+  capped.request_burst = 1;
+  Running s(capped);
+  ASSERT_NE(s.server().pacer(), nullptr);
+  EXPECT_EQ(simpleGet(s.port(), "/ok"), 200);
+  s.server().pacer()->setRate(50);  // 20 ms apart: 10 more requests take at least 180 ms
+  const auto start = std::chrono::steady_clock::now();
+  for (int i = 0; i < 10; ++i) EXPECT_EQ(simpleGet(s.port(), "/ok"), 200);
+  EXPECT_GE(std::chrono::steady_clock::now() - start, 180ms);
+  GuardedServer uncapped(fastOptions());  // never listens
+  EXPECT_EQ(uncapped.pacer(), nullptr);
 }
 
 }  // namespace

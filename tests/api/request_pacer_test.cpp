@@ -37,6 +37,30 @@ TEST(RequestPacer, RequestsAtTheRateNeverWait) {
   }
 }
 
+TEST(RequestPacer, ANewRateSpacesTheNextRequestsByItsInterval) {
+  RequestPacer pacer(1000.0, 2);
+  EXPECT_DOUBLE_EQ(pacer.rate(), 1000.0);
+  const Clock::time_point t0 = Clock::now();
+  EXPECT_EQ(pacer.reserve(t0), t0);
+  EXPECT_EQ(pacer.reserve(t0), t0);
+  EXPECT_EQ(pacer.reserve(t0), t0 + 1ms);
+  // 4 ms apart from now on. The burst (2) is counted in intervals of the new rate, so the
+  // tolerance grows with it and lets one request through at once.
+  pacer.setRate(250.0);
+  EXPECT_DOUBLE_EQ(pacer.rate(), 250.0);
+  EXPECT_EQ(pacer.reserve(t0), t0);
+  EXPECT_EQ(pacer.reserve(t0), t0 + 3ms);
+  EXPECT_EQ(pacer.reserve(t0), t0 + 7ms);
+  pacer.setRate(2000.0);  // the schedule already handed out stands; then 0.5 ms apart
+  EXPECT_EQ(pacer.reserve(t0), t0 + 14500us);
+  EXPECT_EQ(pacer.reserve(t0), t0 + 15ms);
+  // After an idle spell, the burst at the new rate.
+  const Clock::time_point t1 = t0 + 1s;
+  EXPECT_EQ(pacer.reserve(t1), t1);
+  EXPECT_EQ(pacer.reserve(t1), t1);
+  EXPECT_EQ(pacer.reserve(t1), t1 + 500us);
+}
+
 TEST(RequestPacer, ThreadsTogetherKeepToTheRate) {
   // 4 threads × 40 requests at 2000/s with no burst: the last starts ≥ 159 intervals after
   // the first, whatever the interleaving (sleeping can only make it later). With a 1 ms grid

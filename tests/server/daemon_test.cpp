@@ -42,6 +42,7 @@ TEST(ApplyConfigFile, ReadsEverySection) {
                  "worker_policy": "fifo", "worker_slice_ms": 0.3},
       "http": {"profile": "httplib-defaults", "threads": 32, "keep_alive_timeout_s": 1.5, "max_body_mb": 8,
                "cors_origins": ["https://ui.example"], "max_requests_per_s": 11000, "request_burst": 8,
+               "min_requests_per_s": 6000,
                "request_tick_ms": 1},
       "auth": {"write_token": "w", "reads_open": false, "read_token": "r"},
       "limits": {"max_k": 10, "max_box_extent_m": 500}
@@ -62,6 +63,7 @@ TEST(ApplyConfigFile, ReadsEverySection) {
   EXPECT_EQ(c.ingest.worker_nice, -5);
   EXPECT_DOUBLE_EQ(c.ingest.worker_slice_ms, 0.3);
   EXPECT_DOUBLE_EQ(c.http.connection.max_requests_per_s, 11000);
+  EXPECT_DOUBLE_EQ(c.http.connection.min_requests_per_s, 6000);
   EXPECT_EQ(c.http.connection.request_burst, 8u);
   EXPECT_DOUBLE_EQ(c.http.connection.request_tick_ms, 1.0);
   EXPECT_EQ(c.ingest.worker_policy, "fifo");
@@ -93,6 +95,7 @@ TEST(ApplyConfigFile, NamesUnknownKeysWrongTypesAndBadValues) {
   expectConfigError(R"({"ingest": {"workers": 1.5}})", "ingest.workers");
   expectConfigError(R"({"map_create": {"origin": [95, 0, 0]}})", "map_create.origin");
   expectConfigError(R"({"http": {"profile": "fast"}})", "http.profile");
+  expectConfigError(R"({"http": {"min_requests_per_s": -1}})", "http.min_requests_per_s");
   expectConfigError(R"({"ingest": {"worker_policy": "realtime"}})", "ingest.worker_policy");
   expectConfigError(R"({"ingest": {"worker_policy": "IDLE"}})", "ingest.worker_policy");
   expectConfigError(R"({"ingest": {"worker_nice": -21}})", "ingest.worker_nice");
@@ -152,6 +155,8 @@ TEST(Daemon, ServesAMapReadOnlyAndStopsCleanly) {
   c.map_create.origin = GeoPoint{51.75197, -1.25775, 110.0};
   c.http.port = 0;
   c.http.connection.threads = 4;
+  c.http.connection.max_requests_per_s = 5000;
+  c.http.connection.min_requests_per_s = 100;  // no pipeline here: the cap stays fixed
   std::vector<std::string> log;
   Daemon d(c, [&log](const std::string& line) { log.push_back(line); });
   ASSERT_GT(d.port(), 0);
@@ -170,6 +175,7 @@ TEST(Daemon, ServesAMapReadOnlyAndStopsCleanly) {
   auto metrics = http.Get("/metrics");
   ASSERT_TRUE(metrics);
   EXPECT_NE(metrics->body.find("semmap_calibration_drift_score 0.25"), std::string::npos);
+  EXPECT_NE(metrics->body.find("\nsemmap_http_request_rate_cap 5000\n"), std::string::npos) << metrics->body;
   auto upload = http.Post("/v1/frames", "{}", "application/json");
   ASSERT_TRUE(upload);
   EXPECT_EQ(upload->status, 403);  // no write token configured

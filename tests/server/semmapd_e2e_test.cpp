@@ -307,6 +307,48 @@ TEST(SemmapdE2E, IdlePolicyRunsThePipelineThreadsSchedIdleAndStillMaps) {
   EXPECT_EQ(daemon.terminate(120s), 0) << daemon.log();
 }
 
+/// The gauge `name` of a Prometheus text page, NaN when absent.
+double gauge(const std::string& page, const std::string& name) {
+  const std::regex line("\\n" + name + " ([^\\n]+)");
+  std::smatch m;
+  return std::regex_search(page, m, line) ? std::stod(m[1]) : std::nan("");
+}
+
+TEST(SemmapdE2E, AnAdaptiveQueryCapFallsWhileThePipelineDropsFrames) {
+  const std::string binary = daemonBinary();
+  if (binary.empty() || !std::filesystem::exists(binary)) GTEST_SKIP() << "semmapd not built ($SEMMAP_BUILD_DIR)";
+  const auto model = modelPath();
+  if (!model) GTEST_SKIP() << "no model: set $SEMMAP_TEST_MODEL or ship models/default.smm";
+  const std::string dir = test::tempDir("semmapd-adaptive");
+  // The shipped KITTI sample (3 full frames, cheap to read, ~50-100 ms to label) replayed at
+  // 50 times its 10 Hz rate and looped outruns the labeller, so the live source drops frames
+  // for a full queue and the governor lowers the cap each second.
+  const std::string sample = test::sourceDir() + "/data/sample/kitti-raw/2011_09_26/2011_09_26_drive_0052_sync";
+  std::ofstream(dir + "/config.json") << R"({"ingest": {"replay_speed": 50, "loop_source": true, "queue_capacity": 4},
+                                             "http": {"threads": 4, "max_requests_per_s": 8000,
+                                                      "min_requests_per_s": 1000}})";
+  Daemon daemon({binary, "--map", dir + "/adaptive.db", "--model", *model, "--source", sample, "--config",
+                 dir + "/config.json", "--listen", "127.0.0.1:0"},
+                dir + "/semmapd.log");
+  const int port = daemon.waitForPort(60s);
+  ASSERT_GT(port, 0) << daemon.log();
+  httplib::Client http("127.0.0.1", port);
+  http.set_read_timeout(10, 0);
+  double cap = std::nan(""), dropped = 0;
+  for (const auto until = Clock::now() + 60s; Clock::now() < until; std::this_thread::sleep_for(200ms)) {
+    auto metrics = http.Get("/metrics");
+    ASSERT_TRUE(metrics) << daemon.log();
+    cap = gauge(metrics->body, "semmap_http_request_rate_cap");
+    dropped = gauge(metrics->body, "semmap_frames_dropped_total\\{reason=\"queue_full\"\\}");
+    if (cap <= 4000) break;
+  }
+  EXPECT_GT(dropped, 0) << daemon.log();
+  EXPECT_LE(cap, 4000) << "the cap did not fall while frames were dropped\n" << daemon.log();
+  EXPECT_GE(cap, 1000) << "the cap fell below http.min_requests_per_s";
+  EXPECT_NE(daemon.log().find("query cap adapts between 1000 and 8000"), std::string::npos) << daemon.log();
+  EXPECT_EQ(daemon.terminate(120s), 0) << daemon.log();
+}
+
 TEST(SemmapdE2E, RefusesABadConfigurationBeforeServing) {
   const std::string binary = daemonBinary();
   if (binary.empty() || !std::filesystem::exists(binary)) GTEST_SKIP() << "semmapd not built ($SEMMAP_BUILD_DIR)";
