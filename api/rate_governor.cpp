@@ -15,6 +15,7 @@ bool RateGovernorOptions::isValid(std::string* why) const {
   if (!(std::isfinite(max_per_s) && max_per_s >= min_per_s)) return fail("rate ceiling must be at least the floor");
   if (!(decrease > 0 && decrease < 1)) return fail("decrease must be in (0, 1)");
   if (!(increase_fraction > 0 && increase_fraction <= 1)) return fail("increase_fraction must be in (0, 1]");
+  if (!(behind_fill > 0 && behind_fill < 1)) return fail("behind_fill must be in (0, 1)");
   return true;
 }
 
@@ -25,7 +26,8 @@ RateGovernor::RateGovernor(const RateGovernorOptions& options) : options_(option
 double RateGovernor::update(const PipelineSample& sample) {
   const bool dropped = last_dropped_ && sample.frames_dropped > *last_dropped_;
   last_dropped_ = sample.frames_dropped;
-  const bool filling = sample.queue_capacity > 0 && 2 * sample.queue_depth > sample.queue_capacity;
+  const bool filling = sample.queue_capacity > 0 &&
+                       static_cast<double>(sample.queue_depth) > options_.behind_fill * static_cast<double>(sample.queue_capacity);
   if (dropped || filling) {
     rate_ = std::max(options_.min_per_s, rate_ * options_.decrease);
   } else if (sample.queue_depth <= 1) {

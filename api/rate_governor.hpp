@@ -6,8 +6,8 @@
 // pipeline on the time queries leave (SCHED_IDLE), the labeller falls behind, the frame queue
 // fills and live frames are dropped. The governor closes that loop: once per control period it
 // looks at the pipeline and
-//   * behind — a live frame dropped since the last look, or the queue more than half full:
-//     the cap is multiplied by `decrease` (not below the floor);
+//   * behind — a frame dropped for a full queue since the last look, or the queue fuller than
+//     `behind_fill`: the cap is multiplied by `decrease` (not below the floor);
 //   * keeping up — nothing dropped and at most one frame waiting: the cap grows by
 //     `increase_fraction` of the ceiling (not above it);
 //   * otherwise it stays.
@@ -25,8 +25,11 @@ namespace semmap::api {
 struct RateGovernorOptions {
   double min_per_s = 0.0;           // floor [requests/s], > 0
   double max_per_s = 0.0;           // ceiling [requests/s], ≥ floor
-  double decrease = 0.8;            // factor while behind, (0, 1)
-  double increase_fraction = 0.02;  // step while keeping up, fraction of the ceiling, (0, 1]
+  // Defaults: the best of seven settings tried on the 2-core VM (bench/http/run.sh, robot
+  // profile, ceiling 16 k, floor 8 k, half-second periods; README "Measured").
+  double decrease = 0.85;           // factor while behind, (0, 1)
+  double increase_fraction = 0.05;  // step while keeping up, fraction of the ceiling, (0, 1]
+  double behind_fill = 0.3;         // queue fill beyond which the pipeline is behind, (0, 1)
 
   bool isValid(std::string* why = nullptr) const;
 };

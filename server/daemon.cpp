@@ -870,13 +870,13 @@ struct Daemon::Impl {
   }
 
   /// Waits for requestStop(). Meanwhile, with an adaptive cap (http.min_requests_per_s) and a
-  /// pipeline, adjusts the query-rate cap once a second to what the pipeline leaves
+  /// pipeline, adjusts the query-rate cap twice a second to what the pipeline leaves
   /// (api/rate_governor.hpp).
   void waitForStopGoverningRate() {
     const auto& c = config.http.connection;
     std::optional<api::RateGovernor> governor;
     if (api->requestRateCap() && ingest && c.min_requests_per_s > 0) {
-      governor.emplace(api::RateGovernorOptions{c.min_requests_per_s, c.max_requests_per_s});
+      governor.emplace(api::RateGovernorOptions{.min_per_s = c.min_requests_per_s, .max_per_s = c.max_requests_per_s});
       log("query cap adapts between " + std::to_string(static_cast<long>(c.min_requests_per_s)) + " and " +
           std::to_string(static_cast<long>(c.max_requests_per_s)) + " requests/s to what labelling leaves");
     }
@@ -894,7 +894,9 @@ struct Daemon::Impl {
     }
   }
 
-  static constexpr std::chrono::milliseconds kRateGovernorPeriod{1000};
+  /// The governor's control period: a frame is 100 ms at 10 Hz, so half a second sees a queue
+  /// growing before it overflows (bench/http/run.sh, README "Measured").
+  static constexpr std::chrono::milliseconds kRateGovernorPeriod{500};
 
   void requestStop() {
     std::lock_guard lock(stop_mutex);

@@ -173,6 +173,9 @@ for run in $(for _ in $(seq 1 "$REPEAT"); do echo $RUNS; done); do
     in0=$(metric semmap_frames_in_total); lab0=$(metric semmap_frames_labelled_total)
     fus0=$(metric semmap_frames_fused_total); drop0=$(dropped)
     run_no=$((${run_no:-0} + 1))
+    # The query cap in effect, once a second (it moves with http.min_requests_per_s).
+    ( while sleep 1; do metric semmap_http_request_rate_cap; done ) > "$OUT/cap-$run_no.txt" 2>/dev/null &
+    CAP_PID=$!
     line=$(wrk -t2 -c"$c" -d"${DURATION}s" --latency -s "$LUA" "http://127.0.0.1:$PORT" |
            tee "$OUT/wrk-$run_no-$profile-$mode-$c.txt" | grep '^RESULT')  # one file per run: errors can be read later
     in1=$(metric semmap_frames_in_total); lab1=$(metric semmap_frames_labelled_total)
@@ -182,6 +185,10 @@ for run in $(for _ in $(seq 1 "$REPEAT"); do echo $RUNS; done); do
     printf '| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s / %s / %s / %s in %ss |\n' "$profile" "$mode" "$c" "$(val rps)" \
       "$(val p50_ms)" "$(val p99_ms)" "$(val max_ms)" "$errors" "$(val errors_status)" \
       $((in1 - in0)) $((lab1 - lab0)) $((fus1 - fus0)) $((drop1 - drop0)) "$DURATION" | tee -a "$RESULTS"
+    kill "$CAP_PID" 2>/dev/null; wait "$CAP_PID" 2>/dev/null || true
+    if [ -s "$OUT/cap-$run_no.txt" ] && [ "$(sort -u "$OUT/cap-$run_no.txt" | wc -l)" -gt 1 ]; then
+      echo "  (query cap during the run, once a second: $(awk '{printf "%s%.0f", (NR > 1 ? " " : ""), $1}' "$OUT/cap-$run_no.txt"))"
+    fi
   done
   stop_daemon
 done

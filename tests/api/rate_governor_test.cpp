@@ -10,7 +10,9 @@ namespace {
 
 constexpr std::size_t kCapacity = 8;
 
-RateGovernorOptions options() { return {.min_per_s = 2000, .max_per_s = 10000, .decrease = 0.5, .increase_fraction = 0.1}; }
+RateGovernorOptions options() {
+  return {.min_per_s = 2000, .max_per_s = 10000, .decrease = 0.5, .increase_fraction = 0.1, .behind_fill = 0.5};
+}
 
 PipelineSample keepingUp(std::uint64_t dropped = 0) { return {dropped, 0, kCapacity}; }
 
@@ -49,6 +51,13 @@ TEST(RateGovernor, TheCapComesBackInEqualStepsOnceThePipelineKeepsUp) {
   EXPECT_DOUBLE_EQ(g.update(keepingUp(4)), 10000);
 }
 
+TEST(RateGovernor, TheDefaultsCountAQueueAThirdFullAsBehind) {
+  RateGovernor g({.min_per_s = 1000, .max_per_s = 10000});
+  EXPECT_DOUBLE_EQ(g.update({0, 2, kCapacity}), 10000);  // 2 of 8: holds
+  EXPECT_DOUBLE_EQ(g.update({0, 3, kCapacity}), 8500);   // 3 of 8: behind, x0.85
+  EXPECT_DOUBLE_EQ(g.update({0, 0, kCapacity}), 9000);   // keeping up: +5 % of the ceiling
+}
+
 TEST(RateGovernor, OptionsOutsideTheirRangesAreInvalid) {
   EXPECT_TRUE(options().isValid());
   std::string why;
@@ -63,6 +72,7 @@ TEST(RateGovernor, OptionsOutsideTheirRangesAreInvalid) {
   EXPECT_FALSE(with([](auto& o) { o.decrease = 1.0; }).isValid());
   EXPECT_FALSE(with([](auto& o) { o.decrease = 0.0; }).isValid());
   EXPECT_FALSE(with([](auto& o) { o.increase_fraction = 0.0; }).isValid());
+  EXPECT_FALSE(with([](auto& o) { o.behind_fill = 1.0; }).isValid());
   EXPECT_FALSE(with([](auto& o) { o.min_per_s = std::numeric_limits<double>::quiet_NaN(); }).isValid());
   EXPECT_TRUE(with([](auto& o) { o.min_per_s = o.max_per_s; }).isValid());
 }
