@@ -7,7 +7,9 @@
 #include <cmath>
 #include <fstream>
 #include <map>
+#include <mutex>
 #include <sstream>
+#include <thread>
 
 #include "api/auth.hpp"
 #include "api/errors.hpp"
@@ -136,6 +138,11 @@ struct ApiServer::Impl {
   std::unique_ptr<httplib::Server> http;
   GuardedServer* guarded_ = nullptr;
   int port = -1;
+  /// run() / stop() hand-over (see stop()).
+  enum class RunState { kIdle, kStarting, kDone };
+  std::mutex run_mutex;
+  RunState run_state = RunState::kIdle;
+  bool stop_requested = false;
 
   void logFault(const std::string& route, const std::string& what) {
     if (log) log("HTTP " + route + ": internal error: " + what);
@@ -381,9 +388,31 @@ int ApiServer::bind() {
   return m.port;
 }
 
-void ApiServer::run() { impl_->http->listen_after_bind(); }
+void ApiServer::run() {
+  {
+    std::lock_guard lock(impl_->run_mutex);
+    if (impl_->stop_requested) return;
+    impl_->run_state = Impl::RunState::kStarting;
+  }
+  impl_->http->listen_after_bind();
+  std::lock_guard lock(impl_->run_mutex);
+  impl_->run_state = Impl::RunState::kDone;
+}
 
 void ApiServer::stop() {
+  {
+    std::lock_guard lock(impl_->run_mutex);
+    impl_->stop_requested = true;  // a run() that has not started yet returns at once
+  }
+  // httplib's stop() does nothing until its accept loop runs, so a stop between run()'s start
+  // and that loop would be lost and run() would never return: wait for the loop (or its end).
+  while (!impl_->http->is_running()) {
+    {
+      std::lock_guard lock(impl_->run_mutex);
+      if (impl_->run_state != Impl::RunState::kStarting) break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
   if (impl_->guarded_) {
     impl_->guarded_->shutdownGracefully();
   } else {

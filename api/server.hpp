@@ -75,7 +75,8 @@ class ApiServer {
   int bind();
   /// Serves until stop(); returns after the last connection is closed.
   void run();
-  /// Stops accepting; requests in flight finish. Safe from any thread, idempotent.
+  /// Stops accepting; requests in flight finish. Safe from any thread, idempotent, and also
+  /// before run() has started (run() then returns at once).
   void stop();
   int port() const;
   /// The request-rate cap in effect [requests/s]; nullopt when the server has none (no

@@ -158,6 +158,40 @@ TEST_F(ServerTest, AnswersQueriesAsJson) {
   EXPECT_TRUE(head->body.empty());
 }
 
+TEST_F(ServerTest, TheRequestRateCapMovesBetweenItsFloorAndCeiling) {
+  ApiOptions capped = options();
+  capped.connection.max_requests_per_s = 5000;
+  capped.connection.min_requests_per_s = 1000;
+  Served s(map_, capped, &sink_);
+  ASSERT_EQ(s.server.requestRateCap(), std::optional<double>(5000));
+  EXPECT_TRUE(s.server.setRequestRateCap(2500));
+  EXPECT_DOUBLE_EQ(*s.server.requestRateCap(), 2500);
+  EXPECT_TRUE(s.server.setRequestRateCap(10));  // clamped to the floor
+  EXPECT_DOUBLE_EQ(*s.server.requestRateCap(), 1000);
+  EXPECT_TRUE(s.server.setRequestRateCap(1e9));  // and to the ceiling
+  EXPECT_DOUBLE_EQ(*s.server.requestRateCap(), 5000);
+  EXPECT_FALSE(s.server.setRequestRateCap(std::nan("")));
+  EXPECT_DOUBLE_EQ(*s.server.requestRateCap(), 5000);
+  auto c = s.client();
+  EXPECT_EQ(c.Get("/v1/health")->status, 200);  // still serving
+
+  Served uncapped(map_, options(), &sink_);
+  EXPECT_EQ(uncapped.server.requestRateCap(), std::nullopt);
+  EXPECT_FALSE(uncapped.server.setRequestRateCap(100));
+}
+
+TEST_F(ServerTest, StopsWhenStoppedBeforeItsAcceptLoopRuns) {
+  // Served starts run() on a thread and its destructor stops at once: httplib ignores a stop
+  // that comes before its accept loop, which used to leave run() (and this test) hanging.
+  for (int i = 0; i < 20; ++i) Served s(map_, options(), &sink_);
+  Metrics metrics;
+  ApiServer never_run(map_, metrics, &sink_, options());
+  never_run.bind();
+  never_run.stop();
+  never_run.run();  // returns at once
+  SUCCEED();
+}
+
 TEST_F(ServerTest, ClientErrorsAreJsonNamingTheField) {
   Served s(map_, options(), &sink_);
   auto c = s.client();
