@@ -15,6 +15,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <regex>
@@ -122,6 +123,17 @@ class Daemon {
   std::optional<int> exit_code_;
   std::string log_path_;
 };
+
+/// semmapd mapping `source` with `model` under `config` (JSON text), in a fresh folder `name`.
+std::unique_ptr<Daemon> startMapping(const std::string& binary, const std::string& model, const std::string& name,
+                                     const std::string& source, const std::string& config) {
+  const std::string dir = test::tempDir(name);
+  std::ofstream(dir + "/config.json") << config;
+  return std::make_unique<Daemon>(std::vector<std::string>{binary, "--map", dir + "/map.db", "--model", model,
+                                                           "--source", source, "--config", dir + "/config.json",
+                                                           "--listen", "127.0.0.1:0"},
+                                  dir + "/semmapd.log");
+}
 
 /// A real frame of the same synthetic street, as a robot would POST it (PNG image + scan).
 std::string frameUpload(const Frame& f, std::int64_t stamp_ns) {
@@ -266,12 +278,10 @@ TEST(SemmapdE2E, IdlePolicyRunsThePipelineThreadsSchedIdleAndStillMaps) {
   if (binary.empty() || !std::filesystem::exists(binary)) GTEST_SKIP() << "semmapd not built ($SEMMAP_BUILD_DIR)";
   const auto model = modelPath();
   if (!model) GTEST_SKIP() << "no model: set $SEMMAP_TEST_MODEL or ship models/default.smm";
-  const std::string dir = test::tempDir("semmapd-idle");
-  std::ofstream(dir + "/config.json") << R"({"ingest": {"replay_speed": 0, "loop_source": true, "worker_policy": "idle"},
-                                             "http": {"threads": 4, "max_requests_per_s": 2000, "request_tick_ms": 1}})";
-  Daemon daemon({binary, "--map", dir + "/idle.db", "--model", *model, "--source", kSource, "--config",
-                 dir + "/config.json", "--listen", "127.0.0.1:0"},
-                dir + "/semmapd.log");
+  const auto live = startMapping(binary, *model, "semmapd-idle", kSource,
+                                 R"({"ingest": {"replay_speed": 0, "loop_source": true, "worker_policy": "idle"},
+                                     "http": {"threads": 4, "max_requests_per_s": 2000, "request_tick_ms": 1}})");
+  Daemon& daemon = *live;
   const int port = daemon.waitForPort(60s);
   ASSERT_GT(port, 0) << daemon.log();
   httplib::Client http("127.0.0.1", port);
@@ -319,17 +329,14 @@ TEST(SemmapdE2E, AnAdaptiveQueryCapFallsWhileThePipelineDropsFrames) {
   if (binary.empty() || !std::filesystem::exists(binary)) GTEST_SKIP() << "semmapd not built ($SEMMAP_BUILD_DIR)";
   const auto model = modelPath();
   if (!model) GTEST_SKIP() << "no model: set $SEMMAP_TEST_MODEL or ship models/default.smm";
-  const std::string dir = test::tempDir("semmapd-adaptive");
   // The shipped KITTI sample (3 full frames, cheap to read, ~50-100 ms to label) replayed at
   // 50 times its 10 Hz rate and looped outruns the labeller, so the live source drops frames
-  // for a full queue and the governor lowers the cap each second.
+  // for a full queue and the governor lowers the cap twice a second.
   const std::string sample = test::sourceDir() + "/data/sample/kitti-raw/2011_09_26/2011_09_26_drive_0052_sync";
-  std::ofstream(dir + "/config.json") << R"({"ingest": {"replay_speed": 50, "loop_source": true, "queue_capacity": 4},
-                                             "http": {"threads": 4, "max_requests_per_s": 8000,
-                                                      "min_requests_per_s": 1000}})";
-  Daemon daemon({binary, "--map", dir + "/adaptive.db", "--model", *model, "--source", sample, "--config",
-                 dir + "/config.json", "--listen", "127.0.0.1:0"},
-                dir + "/semmapd.log");
+  const auto live = startMapping(binary, *model, "semmapd-adaptive", sample,
+                                 R"({"ingest": {"replay_speed": 50, "loop_source": true, "queue_capacity": 4},
+                                     "http": {"threads": 4, "max_requests_per_s": 8000, "min_requests_per_s": 1000}})");
+  Daemon& daemon = *live;
   const int port = daemon.waitForPort(60s);
   ASSERT_GT(port, 0) << daemon.log();
   httplib::Client http("127.0.0.1", port);
