@@ -12,8 +12,9 @@
 //     `increase_fraction` of the ceiling (not above it);
 //   * otherwise it stays.
 // Additive increase, multiplicative decrease (as TCP's congestion control): a sustained
-// shortage halves the cap within a few periods, and the queries get back the CPU the pipeline
-// does not need a little at a time, so the cap settles just below where frames start to drop.
+// shortage halves the cap within four periods, and the queries get back the CPU the pipeline
+// does not need a little at a time, so the cap moves about the rate at which frames start to
+// pile up (it probes upwards, and backs off on queue spikes too: README "Measured").
 // Pure: no clock, no threads; the caller samples the pipeline and applies the rate.
 #include <cstddef>
 #include <cstdint>
@@ -36,7 +37,7 @@ struct RateGovernorOptions {
 
 /// What the governor looks at each period.
 struct PipelineSample {
-  std::uint64_t frames_dropped = 0;  // live frames dropped for a full queue so far (a counter)
+  std::uint64_t frames_dropped = 0;  // frames dropped or uploads refused for a full queue so far (a counter)
   std::size_t queue_depth = 0;       // frames waiting for a labelling worker now
   std::size_t queue_capacity = 0;    // the queue's bound
 };

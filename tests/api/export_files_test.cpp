@@ -2,14 +2,33 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <filesystem>
+#include <string>
 #include <opencv2/imgcodecs.hpp>
 
 #include "pipeline/error.hpp"
 #include "tests/api/map_fixture.hpp"
+#include "tests/common/test_data.hpp"
 
 namespace semmap::api {
 namespace {
+
+/// Points TMPDIR (std::filesystem::temp_directory_path) at a folder of this test's own while it
+/// lives, so that export folders of tests running in parallel are not counted.
+class OwnTmpdir {
+ public:
+  explicit OwnTmpdir(const std::string& name) : previous_(std::getenv("TMPDIR") ? std::getenv("TMPDIR") : "") {
+    ::setenv("TMPDIR", test::tempDir(name).c_str(), 1);
+  }
+  ~OwnTmpdir() {
+    if (previous_.empty()) ::unsetenv("TMPDIR");
+    else ::setenv("TMPDIR", previous_.c_str(), 1);
+  }
+
+ private:
+  std::string previous_;
+};
 
 std::size_t exportFoldersLeft() {
   std::size_t n = 0;
@@ -20,6 +39,7 @@ std::size_t exportFoldersLeft() {
 
 TEST(ExportToMemory, ReadsBackTheFilesAndLeavesNothingBehind) {
   const auto fixture = test::makeTestMap("export-files");
+  const OwnTmpdir tmp("export-files-tmp");
   const std::size_t before = exportFoldersLeft();
   ExportOptions options;
   options.binary = false;
@@ -35,6 +55,7 @@ TEST(ExportToMemory, ReadsBackTheFilesAndLeavesNothingBehind) {
 
 TEST(ExportToMemory, RefusesExportsAboveTheLimitAndStillCleansUp) {
   const auto fixture = test::makeTestMap("export-limit");
+  const OwnTmpdir tmp("export-limit-tmp");
   const std::size_t before = exportFoldersLeft();
   try {
     exportToMemory(*fixture.map, ExportFormat::kPly, "map.ply", {}, 1000);
