@@ -104,6 +104,9 @@ StoredFrames inspect(const std::string& db_path, std::string* integrity) {
   sql::Database db(db_path, sql::Database::Mode::kReadWrite);  // write access recovers the WAL
   *integrity = db.scalarText("PRAGMA integrity_check");
   StoredFrames f;
+  // Killed after SQLite created the file but before the schema's transaction committed: an
+  // empty database, which the map store initialises when it next opens it.
+  if (db.scalarInt("SELECT count(*) FROM sqlite_master") == 0) return f;
   sql::Query q(db, "SELECT stamp_ns FROM frames");
   while (q.step()) {
     f.stamps.insert(q.getInt(0));
