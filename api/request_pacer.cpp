@@ -10,7 +10,6 @@ namespace semmap::api {
 RequestPacer::RequestPacer(double rate_per_s, std::size_t burst, std::chrono::nanoseconds tick)
     : burst_(std::max<std::size_t>(burst, 1)),
       interval_ns_(0),
-      tolerance_ns_(0),
       tick_ns_(std::max<std::int64_t>(0, tick.count())),
       tat_ns_(std::numeric_limits<std::int64_t>::min() / 2) {
   setRate(rate_per_s);
@@ -19,7 +18,6 @@ RequestPacer::RequestPacer(double rate_per_s, std::size_t burst, std::chrono::na
 void RequestPacer::setRate(double rate_per_s) {
   const std::int64_t interval = std::max<std::int64_t>(1, std::llround(1e9 / rate_per_s));
   interval_ns_.store(interval, std::memory_order_relaxed);
-  tolerance_ns_.store(static_cast<std::int64_t>(burst_ - 1) * interval, std::memory_order_relaxed);
 }
 
 double RequestPacer::rate() const { return 1e9 / static_cast<double>(interval_ns_.load(std::memory_order_relaxed)); }
@@ -27,7 +25,7 @@ double RequestPacer::rate() const { return 1e9 / static_cast<double>(interval_ns
 RequestPacer::Clock::time_point RequestPacer::reserve(Clock::time_point now) {
   const std::int64_t t = std::chrono::duration_cast<std::chrono::nanoseconds>(now.time_since_epoch()).count();
   const std::int64_t interval = interval_ns_.load(std::memory_order_relaxed);
-  const std::int64_t tolerance = tolerance_ns_.load(std::memory_order_relaxed);
+  const std::int64_t tolerance = static_cast<std::int64_t>(burst_ - 1) * interval;
   std::int64_t tat = tat_ns_.load(std::memory_order_relaxed);
   std::int64_t start = 0;
   do {

@@ -46,10 +46,8 @@ class RequestPacer {
 
  private:
   std::size_t burst_;
-  /// T = 1 / rate and τ = (burst − 1) · T, set together by setRate (a reader may see one
-  /// from before and one from after a change: a slot off by one interval, once).
+  /// T = 1 / rate (setRate); the tolerance τ = (burst − 1) · T follows from it.
   std::atomic<std::int64_t> interval_ns_;
-  std::atomic<std::int64_t> tolerance_ns_;
   std::int64_t tick_ns_;       // wake-up grid; 0 = none
   /// Theoretical arrival time of the next request [ns since the clock's epoch].
   std::atomic<std::int64_t> tat_ns_;

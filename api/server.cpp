@@ -121,6 +121,7 @@ struct ApiServer::Impl {
         metrics.observeRequest("(guard)", r.status, 0.0);
       });
       guarded_ = guarded.get();
+      if (guarded_->pacer()) metrics.setRequestRateCap(guarded_->pacer()->rate());
       http = std::move(guarded);
     } else {
       http = std::make_unique<httplib::Server>();
@@ -434,6 +435,7 @@ bool ApiServer::setRequestRateCap(double per_s) {
   const ConnectionOptions& c = impl_->options.connection;
   const double floor = c.min_requests_per_s > 0 ? c.min_requests_per_s : 1.0;
   pacer->setRate(std::clamp(per_s, std::min(floor, c.max_requests_per_s), c.max_requests_per_s));
+  impl_->metrics.setRequestRateCap(pacer->rate());
   return true;
 }
 

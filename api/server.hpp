@@ -83,7 +83,8 @@ class ApiServer {
   /// ConnectionOptions::max_requests_per_s, or the kHttplibDefaults profile).
   std::optional<double> requestRateCap() const;
   /// Changes the cap (clamped to ConnectionOptions' min_requests_per_s..max_requests_per_s when
-  /// a floor is set, else to (0, max]); false when the server has none. Safe from any thread.
+  /// a floor is set, else to (0, max]) and the metrics' gauge with it; false when the server has
+  /// none. Safe from any thread.
   bool setRequestRateCap(double per_s);
 
  private:

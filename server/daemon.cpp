@@ -699,7 +699,6 @@ struct Daemon::Impl {
     api = std::make_unique<api::ApiServer>(*map, metrics, ingest.get(), config.http,
                                            [this](const std::string& line) { log(line); });
     port = api->bind();
-    if (const auto cap = api->requestRateCap()) metrics.setRequestRateCap(*cap);
   }
 
   DaemonConfig config;
@@ -890,7 +889,6 @@ struct Daemon::Impl {
       const double rate = governor->update(
           {metrics.framesDropped("queue_full"), metrics.queueDepth(), metrics.queueCapacity()});
       api->setRequestRateCap(rate);
-      metrics.setRequestRateCap(*api->requestRateCap());
     }
   }
 
