@@ -22,6 +22,22 @@ std::vector<double> beamElevations_deg(const LidarParams& params) {
   return elevations;
 }
 
+double lidarIntensity(float reflectivity, float mirror, double cos_incidence, double range_m, double u, double noise,
+                      const LidarParams& params) {
+  const auto unit = [](double v) { return std::isfinite(v) ? std::clamp(v, 0.0, 1.0) : 0.0; };
+  const double cos_i = unit(cos_incidence);
+  const double rho = unit(reflectivity);
+  // A specular surface sends the beam back only near normal incidence (a cos^8 lobe).
+  const double mirrored = unit(mirror) * (1.0 - std::pow(cos_i, 8.0));
+  const double r = std::isfinite(range_m) ? std::max(range_m, 0.1) : 0.1;
+  const double energy = rho * cos_i * (10.0 / r) * (10.0 / r);
+  const double weak = 1.0 / (1.0 + energy / std::max(params.weak_return_energy, 1e-12));
+  const double zero = 1.0 - (1.0 - mirrored) * (1.0 - weak);
+  if (u < zero) return 0.0;
+  const double w = std::clamp(params.incidence_weight, 0.0, 1.0);
+  return unit(rho * (1.0 - w + w * cos_i) + noise);
+}
+
 LidarScan castLidar(const Scene& scene, std::uint64_t texture_seed, const Eigen::Isometry3d& T_world_lidar,
                     const LidarParams& params, Rng& rng) {
   const std::vector<double> elevations = beamElevations_deg(params);
@@ -52,14 +68,15 @@ LidarScan castLidar(const Scene& scene, std::uint64_t texture_seed, const Eigen:
       const bool lost = rng.bernoulli(params.dropout);
       const double range_noise = rng.gaussian(params.range_noise_m);
       const double intensity_noise = rng.gaussian(params.intensity_noise);
+      const double intensity_draw = rng.uniform();
       if (!hit || lost) continue;
       const Primitive& prim = scene.primitive(hit->primitive);
       const Eigen::Vector3d p_world = ray.at(hit->t);
       const SurfaceSample surface = sampleSurface(prim, *hit, p_world, 0.0, texture_seed);
       const double incidence = std::abs(hit->normal.dot(ray.dir));
-      const double intensity =
-          std::clamp(surface.reflectivity * (0.35 + 0.65 * incidence) + intensity_noise, 0.0, 1.0);
       const double range = std::max(params.min_range_m, hit->t + range_noise);
+      const double intensity = lidarIntensity(surface.reflectivity, surface.mirror, incidence, range, intensity_draw,
+                                              intensity_noise, params);
       const Eigen::Vector3d p = dir_lidar * range;
       points.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z()),
                           static_cast<float>(intensity));

@@ -60,7 +60,7 @@ SurfaceSample tarmac(const Primitive& prim, const Hit& hit, double fp, std::uint
   if (mp[1] < 0.0f) paint = std::max(paint, lineCoverage(d - mp[1], 1e6, width, fp));
   const double wear = 0.75 + 0.25 * fractalNoise2(seed ^ 0x7c, s * 2.0, d * 8.0, 2, fp * 4.0);
   c = mix(c, Colour(0.80f, 0.80f, 0.76f), paint * wear);
-  return {c, static_cast<float>(0.10 + 0.03 * fine + 0.45 * paint), 0.0f};
+  return {c, static_cast<float>(0.32 + 0.06 * fine + 0.35 * paint), 0.0f};
 }
 
 SurfaceSample pavement(const Primitive& prim, const Hit& hit, double fp, std::uint64_t seed) {
@@ -75,7 +75,7 @@ SurfaceSample pavement(const Primitive& prim, const Hit& hit, double fp, std::ui
   const double stain = fractalNoise2(seed ^ 0x52, s / 3.0, d / 3.0, 3, fp / 3.0) - 0.5;
   Colour c = prim.tint * static_cast<float>(1.0 + 0.12 * slab + 0.25 * fine + 0.18 * stain);
   c = mix(c, Colour(0.30f, 0.29f, 0.27f), 0.8 * joint);
-  return {c, static_cast<float>(0.28 + 0.05 * slab - 0.1 * joint), 0.0f};
+  return {c, static_cast<float>(0.37 + 0.06 * slab - 0.1 * joint), 0.0f};
 }
 
 SurfaceSample kerb(const Primitive& prim, const Hit& hit, double fp, std::uint64_t seed) {
@@ -84,7 +84,7 @@ SurfaceSample kerb(const Primitive& prim, const Hit& hit, double fp, std::uint64
   const double fine = grain(seed ^ 0x61, hit.uv.x(), hit.uv.y(), 0.015, fp);
   Colour c = prim.tint * static_cast<float>(1.0 + 0.3 * fine);
   c = mix(c, Colour(0.25f, 0.25f, 0.25f), 0.7 * joint);
-  return {c, 0.30f, 0.0f};
+  return {c, 0.36f, 0.0f};
 }
 
 SurfaceSample grass(const Primitive& prim, const Eigen::Vector3d& p, double fp, std::uint64_t seed, double scale) {
@@ -93,7 +93,7 @@ SurfaceSample grass(const Primitive& prim, const Eigen::Vector3d& p, double fp, 
   const double blades = grain(seed ^ 0x33, p.x(), p.y(), 0.015, fp);
   Colour c = mix(prim.tint, Colour(0.40f, 0.44f, 0.19f), smoothstep(0.45, 0.8, dry));
   c *= static_cast<float>(1.0 + 0.35 * clumps + 0.4 * blades);
-  return {c, static_cast<float>(0.42 + 0.1 * clumps), 0.0f};
+  return {c, static_cast<float>(0.44 + 0.1 * clumps), 0.0f};
 }
 
 SurfaceSample dirt(const Primitive& prim, const Eigen::Vector3d& p, double fp, std::uint64_t seed) {
@@ -105,7 +105,7 @@ SurfaceSample dirt(const Primitive& prim, const Eigen::Vector3d& p, double fp, s
                        0.5;
   const double gravel = stone * (1.0 - smoothstep(cell * 0.5, cell * 2.0, fp));
   Colour c = prim.tint * static_cast<float>(1.0 + 0.3 * damp + 0.35 * gravel);
-  return {c, static_cast<float>(0.32 + 0.05 * gravel), 0.0f};
+  return {c, static_cast<float>(0.38 + 0.05 * gravel), 0.0f};
 }
 
 // ---------------------------------------------------------------------------------- walls
@@ -171,7 +171,9 @@ SurfaceSample applyWindows(SurfaceSample wall, const Primitive& prim, const Wall
   const Colour glass = Colour(0.10f, 0.12f, 0.15f) * static_cast<float>(0.7 + 0.8 * tone);
   SurfaceSample out = wall;
   out.albedo = mix(mix(wall.albedo, frame_colour, win.frame), glass, win.glass);
-  out.reflectivity = lerp(wall.reflectivity, 0.04f, static_cast<float>(win.glass));
+  // The lidar sees through the glass into the room (KITTI's building points report 0 in
+  // 0-2 % of returns): dimmer, not black.
+  out.reflectivity = lerp(wall.reflectivity, 0.25f, static_cast<float>(win.glass));
   out.gloss = static_cast<float>(0.45 * win.glass);
   return out;
 }
@@ -192,7 +194,7 @@ SurfaceSample brick(const Primitive& prim, const Hit& hit, double fp, std::uint6
   Colour c = prim.tint * static_cast<float>(1.0 + per_brick * 0.22 * (b - 0.5) + 0.2 * weather);
   c = mix(c, Colour(0.55f, 0.32f, 0.20f), per_brick * 0.3 * b2);  // some browner bricks
   c = mix(c, Colour(0.70f, 0.68f, 0.62f), 0.85 * mortar);
-  SurfaceSample s{c, static_cast<float>(0.32 + 0.12 * mortar), 0.0f};
+  SurfaceSample s{c, static_cast<float>(0.40 + 0.10 * mortar), 0.0f};
   return applyWindows(s, prim, w, fp, seed, Colour(0.88f, 0.88f, 0.85f));
 }
 
@@ -249,7 +251,7 @@ SurfaceSample concrete(const Primitive& prim, const Hit& hit, double fp, std::ui
   const double panel = lineCoverage(w.u, 3.0, 0.015, fp) + lineCoverage(w.z, storey, 0.015, fp);
   Colour c = prim.tint * static_cast<float>(1.0 + 0.12 * streaks);
   c = mix(c, Colour(0.35f, 0.35f, 0.35f), 0.6 * std::min(1.0, panel));
-  SurfaceSample s{c, 0.40f, 0.0f};
+  SurfaceSample s{c, 0.45f, 0.0f};
   if (!w.long_face || mp[1] <= 0.0f) return s;
   // Ribbon glazing: a glass band along every storey, mullions every 1.5 m.
   const double k = std::floor(w.z / storey);
@@ -266,7 +268,7 @@ SurfaceSample concrete(const Primitive& prim, const Hit& hit, double fp, std::ui
   const double sky = 0.5 + 0.5 * std::clamp(in_storey / storey, 0.0, 1.0);
   const Colour glass = Colour(0.20f, 0.26f, 0.32f) * static_cast<float>(0.8 + 0.4 * sky);
   s.albedo = mix(s.albedo, mix(glass, Colour(0.25f, 0.26f, 0.27f), mullion), band);
-  s.reflectivity = lerp(0.40f, 0.05f, static_cast<float>(band * (1.0 - mullion)));
+  s.reflectivity = lerp(0.45f, 0.25f, static_cast<float>(band * (1.0 - mullion)));
   s.gloss = static_cast<float>(0.6 * band * (1.0 - mullion));
   return s;
 }
@@ -303,16 +305,16 @@ SurfaceSample vehicleBody(const Primitive& prim, const Hit& hit, const Eigen::Ve
   const Eigen::Vector3d local = prim.toLocal(p);
   const double z_rel = local.z() + prim.half.z();  // above the body's bottom
   // Dark bumpers and sills on the lowest 0.2 m, a dark grille on the front and back.
-  if (z_rel < 0.18) return {Colour(0.09f, 0.09f, 0.10f), 0.15f, 0.05f};
+  if (z_rel < 0.18) return {Colour(0.09f, 0.09f, 0.10f), 0.15f, 0.05f, 0.2f};
   if ((hit.face == 0 || hit.face == 1) && std::abs(local.y()) < 0.6 * prim.half.y() && z_rel < 0.55) {
-    return {Colour(0.07f, 0.07f, 0.08f), 0.12f, 0.05f};
+    return {Colour(0.07f, 0.07f, 0.08f), 0.12f, 0.05f, 0.2f};
   }
   const float luminance = prim.tint.dot(Eigen::Vector3f(0.3f, 0.59f, 0.11f));
-  return {prim.tint, 0.35f + 0.45f * luminance, 0.3f};
+  return {prim.tint, 0.20f + 0.25f * luminance, 0.3f, 0.45f};
 }
 
 SurfaceSample vehicleCabin(const Primitive& prim, const Hit& hit, const Eigen::Vector3d& p) {
-  if (hit.face == 4) return {prim.tint, 0.5f, 0.3f};  // roof
+  if (hit.face == 4) return {prim.tint, 0.30f, 0.3f, 0.45f};  // roof
   const Eigen::Vector3d local = prim.toLocal(p);
   const Eigen::Vector3d& h = prim.half;
   // Painted frame around the glass: roof rail, a belt line, the pillars (A/C at the ends of the
@@ -323,15 +325,15 @@ SurfaceSample vehicleCabin(const Primitive& prim, const Hit& hit, const Eigen::V
   } else {
     frame = frame || std::abs(local.y()) > h.y() - 0.09;
   }
-  if (frame) return {prim.tint * 0.85f, 0.35f, 0.2f};
-  return {Colour(0.10f, 0.11f, 0.13f), 0.06f, 0.75f};
+  if (frame) return {prim.tint * 0.85f, 0.28f, 0.2f, 0.4f};
+  return {Colour(0.10f, 0.11f, 0.13f), 0.06f, 0.75f, 0.85f};
 }
 
 SurfaceSample tyre(const Primitive& prim, const Eigen::Vector3d& p) {
   const Eigen::Vector3d local = prim.toLocal(p);
   const double radial = std::hypot(local.x() / prim.half.x(), local.z() / prim.half.z());
-  if (std::abs(local.y()) > 0.5 * prim.half.y() && radial < 0.55) return {Colour(0.55f, 0.56f, 0.58f), 0.4f, 0.2f};
-  return {Colour(0.05f, 0.05f, 0.05f), 0.05f, 0.0f};
+  if (std::abs(local.y()) > 0.5 * prim.half.y() && radial < 0.55) return {Colour(0.55f, 0.56f, 0.58f), 0.4f, 0.2f, 0.3f};
+  return {Colour(0.05f, 0.05f, 0.05f), 0.05f, 0.0f, 0.2f};
 }
 
 }  // namespace

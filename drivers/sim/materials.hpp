@@ -21,6 +21,9 @@ struct SurfaceSample {
   float reflectivity = 0.0f;                         // lidar return strength in [0,1]
   /// Mirror-like share (glass, paint) in [0,1]: the renderer blends in the sky colour.
   float gloss = 0.0f;
+  /// Share of the lidar beam that a specular surface (car paint, car glass) mirrors away unless
+  /// it meets it head-on: those returns report intensity 0 (sim::lidarIntensity).
+  float mirror = 0.0f;
 };
 
 /// Primitive::material_params by material:

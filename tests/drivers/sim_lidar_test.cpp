@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <utility>
 
 #include "drivers/sim/materials.hpp"
 
@@ -103,6 +104,53 @@ TEST(SimLidar, SameRandomStateSameScan) {
   const LidarScan x = castLidar(scene, 7, poseAtHeight(1.7), p, a), y = castLidar(scene, 7, poseAtHeight(1.7), p, b);
   EXPECT_EQ(x.points, y.points);
   EXPECT_EQ(x.labels, y.labels);
+}
+
+/// Share of `n` draws for which lidarIntensity reports 0, and the mean of the other returns.
+std::pair<double, double> zeroShareAndMean(float reflectivity, float mirror, double cos_i, double range, int n = 20000) {
+  const LidarParams p;
+  int zeros = 0;
+  double sum = 0.0;
+  for (int i = 0; i < n; ++i) {
+    const double v = lidarIntensity(reflectivity, mirror, cos_i, range, (i + 0.5) / n, 0.0, p);
+    if (v == 0.0) {
+      ++zeros;
+    } else {
+      sum += v;
+    }
+  }
+  return {static_cast<double>(zeros) / n, zeros == n ? 0.0 : sum / (n - zeros)};
+}
+
+/// The intensity law reproduces what SemanticKITTI's HDL-64E reports (docs/synthetic.md): road
+/// remission barely depends on the incidence, far grazing road often reports 0, and so does car
+/// paint unless the beam meets it head-on.
+TEST(SimLidar, IntensityFollowsTheMeasuredSensor) {
+  // Road at 5 m (beam ~20 degrees above the surface) and at 17 m (~6 degrees): within 10 %.
+  const auto near_road = zeroShareAndMean(0.32f, 0.0f, 0.33, 5.0);
+  const auto mid_road = zeroShareAndMean(0.32f, 0.0f, 0.10, 17.0);
+  EXPECT_NEAR(mid_road.second / near_road.second, 0.95, 0.05);
+  EXPECT_LT(near_road.first, 0.02);
+  EXPECT_LT(mid_road.first, 0.12);
+  // Road at 35 m: about half the returns too weak to grade (KITTI: 54 % beyond 25 m).
+  const auto far_road = zeroShareAndMean(0.32f, 0.0f, 0.05, 35.0);
+  EXPECT_GT(far_road.first, 0.3);
+  EXPECT_LT(far_road.first, 0.7);
+  // A wall at the same range, facing the sensor, mostly returns (KITTI: 10 % zeros).
+  EXPECT_LT(zeroShareAndMean(0.45f, 0.0f, 0.7, 35.0).first, 0.1);
+  // Car paint at 8 m seen obliquely: about half the returns mirrored away (KITTI: 51 %);
+  // head-on it returns.
+  const auto paint = zeroShareAndMean(0.25f, 0.45f, 0.5, 8.0);
+  EXPECT_GT(paint.first, 0.35);
+  EXPECT_LT(paint.first, 0.6);
+  EXPECT_LT(zeroShareAndMean(0.25f, 0.45f, 1.0, 8.0).first, 0.01);
+  // Out-of-range inputs are clamped, never NaN.
+  const LidarParams p;
+  for (double c : {-1.0, 2.0, std::nan("")}) {
+    const double v = lidarIntensity(2.0f, -1.0f, c, 0.0, 0.99, 5.0, p);
+    EXPECT_GE(v, 0.0);
+    EXPECT_LE(v, 1.0);
+  }
 }
 
 }  // namespace
