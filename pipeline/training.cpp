@@ -390,11 +390,24 @@ std::string TrainingSet::summary() const {
 
 namespace {
 
+/// Which supplementary rows an expert takes (never labels its regular rows already have).
+enum class SupplementUse {
+  kNone,
+  /// Only labels under a label its regular rows have (the wall materials under SemanticKITTI's
+  /// `wall`), unless it has no regular rows at all. A top-level target learned from synthetic
+  /// rows alone next to real ones teaches a geometry expert the domain, not the class: with
+  /// synthetic dirt path beside real pavement and grass, session 9's geometry expert called 71 %
+  /// of synthetic pavement and 57 % of synthetic grass dirt, and 9.6 % of SemanticKITTI's
+  /// pavement (models/README.md).
+  kRefinementsOnly,
+  kAny,
+};
+
 struct ExpertConfig {
   ExpertKind kind;
   Branch branch;
   std::vector<SampleKind> kinds;
-  bool allow_supplementary;
+  SupplementUse supplement;
 };
 
 /// The rows one expert learns from: selected columns (scaled in place later) and labels.
@@ -432,10 +445,17 @@ ExpertData gatherExpertData(const TrainingSet& data, const ExpertConfig& config,
   d.config = config;
   d.columns = columns;
   std::size_t n = 0;
+  auto refinesRegular = [&](ClassId label) {
+    for (ClassId r : regular_labels)
+      if (r != label && classes.covers(r, label)) return true;
+    return false;
+  };
   auto use = [&](const TrainingSet::Key& key) {
     if (!eligible(key)) return false;
+    if (!key.supplementary) return true;
     // Supplementary rows only fill labels that no regular row of this expert has.
-    return !key.supplementary || (config.allow_supplementary && !regular_labels.count(key.label));
+    if (config.supplement == SupplementUse::kNone || regular_labels.count(key.label)) return false;
+    return config.supplement == SupplementUse::kAny || regular_labels.empty() || refinesRegular(key.label);
   };
   for (const auto& [key, r] : data.reservoirs())
     if (use(key)) n += r.count();
@@ -695,14 +715,14 @@ Model trainModel(const TrainingSet& data, const TrainingOptions& options,
   const SampleKind A = SampleKind::kFrame, B = SampleKind::kImageOnly, C = SampleKind::kScanOnly;
   std::vector<std::pair<ExpertConfig, std::vector<int>>> configs;
   for (Branch b : {Branch::kGround, Branch::kNonGround}) {
-    if (!geometry.empty()) configs.push_back({{ExpertKind::kGeometry, b, {A, C}, true}, geometry});
-    if (!appearance.empty()) configs.push_back({{ExpertKind::kAppearance, b, {A, B}, true}, appearance});
-    if (options.full_expert) configs.push_back({{ExpertKind::kFull, b, {A}, false}, all});
+    if (!geometry.empty()) configs.push_back({{ExpertKind::kGeometry, b, {A, C}, SupplementUse::kRefinementsOnly}, geometry});
+    if (!appearance.empty()) configs.push_back({{ExpertKind::kAppearance, b, {A, B}, SupplementUse::kAny}, appearance});
+    if (options.full_expert) configs.push_back({{ExpertKind::kFull, b, {A}, SupplementUse::kNone}, all});
   }
   std::vector<int> splitter = appearance;
   if (!options.splitter_texture)
     std::erase_if(splitter, [](int c) { return c >= feature_col::kDescriptor && c < feature_col::kDescriptor + feature_col::kDescriptorDims; });
-  if (!splitter.empty()) configs.push_back({{ExpertKind::kSplitter, Branch::kAll, {A, B}, true}, splitter});
+  if (!splitter.empty()) configs.push_back({{ExpertKind::kSplitter, Branch::kAll, {A, B}, SupplementUse::kAny}, splitter});
 
   std::vector<ExpertPlanT> plans;
   std::vector<Job> jobs;

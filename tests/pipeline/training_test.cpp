@@ -6,6 +6,8 @@
 
 #include <cmath>
 #include <random>
+#include <set>
+#include <string>
 
 #include "pipeline/error.hpp"
 
@@ -251,6 +253,46 @@ TEST(TrainModel, TrainsExpertsFromEachKindOfData) {
   }
   EXPECT_GT(static_cast<double>(correct) / n, 0.85);
   EXPECT_LT(m.ground().training_error, 0.02f);
+}
+
+/// Synthetic rows may refine a real target of a geometry expert (wall materials under `wall`) but
+/// not add a target of their own beside real ones (a synthetic-only dirt path would be learned as
+/// "synthetic", not as dirt); appearance experts take both, and a geometry expert with no real
+/// rows takes the supplement whole.
+TEST(TrainModel, GeometryTakesSupplementaryRowsOnlyAsRefinements) {
+  TrainingOptions o;
+  o.per_class = 80;
+  o.calib_per_class = 30;
+  o.min_samples = 40;
+  o.seed = 3;
+  auto targets = [](const Model& m, ExpertKind k, Branch b) {
+    std::set<std::string> names;
+    for (const auto& e : m.contents().experts)
+      if (e.kind == k && e.branch == b)
+        for (const auto& c : e.classifiers) names.insert(cs().info(c.target).name);
+    return names;
+  };
+  std::uint32_t seed = 11;
+  TrainingSet set(cs());
+  for (const char* c : {"tarmac", "grass", "wall", "foliage"}) set.add(clusterRows(SampleKind::kScanOnly, id(c), 150, seed++));
+  for (const char* c : {"tarmac", "pavement", "wall", "foliage"}) set.add(clusterRows(SampleKind::kImageOnly, id(c), 150, seed++));
+  for (const char* c : {"dirt_path", "brick_wall", "stone_wall"}) {
+    set.add(clusterRows(SampleKind::kScanOnly, id(c), 150, seed++), true);
+    set.add(clusterRows(SampleKind::kImageOnly, id(c), 150, seed++), true);
+  }
+  const Model m = trainModel(set, o, {});
+  const auto geometry_ground = targets(m, ExpertKind::kGeometry, Branch::kGround);
+  EXPECT_EQ(geometry_ground, (std::set<std::string>{"tarmac", "grass"}));
+  const auto geometry_non_ground = targets(m, ExpertKind::kGeometry, Branch::kNonGround);
+  EXPECT_TRUE(geometry_non_ground.count("brick_wall") && geometry_non_ground.count("stone_wall"))
+      << "the wall materials refine the real `wall`";
+  EXPECT_TRUE(targets(m, ExpertKind::kAppearance, Branch::kGround).count("dirt_path"));
+
+  TrainingSet synthetic_scans(cs());
+  for (const char* c : {"tarmac", "pavement", "wall", "foliage"}) synthetic_scans.add(clusterRows(SampleKind::kImageOnly, id(c), 150, seed++));
+  for (const char* c : {"tarmac", "dirt_path", "wall", "foliage"}) synthetic_scans.add(clusterRows(SampleKind::kScanOnly, id(c), 150, seed++), true);
+  const Model s = trainModel(synthetic_scans, o, {});
+  EXPECT_EQ(targets(s, ExpertKind::kGeometry, Branch::kGround), (std::set<std::string>{"tarmac", "dirt_path"}));
 }
 
 TEST(TrainModel, TheSplitterLeavesOutTheTextureDescriptorUnlessAsked) {
