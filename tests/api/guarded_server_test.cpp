@@ -50,6 +50,9 @@ class Running {
     if (extra_routes) extra_routes(server_);
     port_ = server_.bindTo("127.0.0.1", 0);
     thread_ = std::thread([this] { server_.listen_after_bind(); });
+    // httplib's stop() is lost before its accept loop runs: wait for it, so that a test which
+    // ends without a request cannot leave the destructor waiting for ever.
+    while (!server_.is_running()) std::this_thread::sleep_for(1ms);
   }
   ~Running() {
     server_.shutdownGracefully();
