@@ -2,11 +2,15 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <set>
+#include <string>
 #include <thread>
+#include <vector>
 
 #include "drivers/sim/gps_ins.hpp"
 #include "pipeline/error.hpp"
@@ -278,6 +282,37 @@ TEST(SimStreet, CameraOrLidarCanBeSwitchedOff) {
   EXPECT_EQ(images.info().points_per_scan, 0u);
   EXPECT_FALSE(images.frame(0).hasScan());
   EXPECT_EQ(errorOf([] { open("sim:street?camera=0&lidar=0"); }).where(), "camera");
+}
+
+/// The street's lidar reports what KITTI's HDL-64E does per class (docs/sim.md): road and
+/// pavement about 0.3, cars 0 in a large share of their points, walls rarely 0.
+TEST(SimStreet, IntensityPerClassResemblesKitti) {
+  const SimStreetSource street = open(kFast + "&frames=2&camera=0&seed=5");
+  std::map<std::string, std::vector<float>> by_class;
+  for (std::size_t f = 0; f < street.size(); ++f) {
+    const Frame frame = street.frame(f);
+    for (Eigen::Index i = 0; i < frame.points_lidar.rows(); ++i) {
+      if (frame.points_lidar.row(i).head<3>().norm() > 25.0f) continue;
+      by_class[ClassSet::defaultSet().info(frame.point_labels[static_cast<std::size_t>(i)]).name].push_back(
+          frame.points_lidar(i, 3));
+    }
+  }
+  auto zeroShare = [&](const std::string& c) {
+    const auto& v = by_class.at(c);
+    return static_cast<double>(std::count(v.begin(), v.end(), 0.0f)) / static_cast<double>(v.size());
+  };
+  auto medianOfReturns = [&](const std::string& c) {
+    std::vector<float> v;
+    for (float x : by_class.at(c))
+      if (x > 0.0f) v.push_back(x);
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+    return v[v.size() / 2];
+  };
+  for (const char* c : {"tarmac", "vehicle"}) ASSERT_GT(by_class[c].size(), 500u) << c;
+  EXPECT_NEAR(medianOfReturns("tarmac"), 0.27, 0.05);  // KITTI: 0.26-0.28 within 25 m
+  EXPECT_LT(zeroShare("tarmac"), 0.12);                // KITTI: 9-10 %
+  EXPECT_GT(zeroShare("vehicle"), 0.2);                // KITTI: 23-51 %
+  EXPECT_LT(zeroShare("vehicle"), 0.6);
 }
 
 TEST(SimStreet, UriErrorsNameTheKey) {
