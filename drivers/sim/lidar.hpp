@@ -40,11 +40,12 @@ struct LidarParams {
 };
 
 /// Intensity in [0,1] that the lidar reports for a return off a surface (its reflectivity and
-/// mirror share, SurfaceSample) at `range_m` with |cos(incidence)| `cos_incidence`; `u` uniform in [0,1) and `noise`
-/// a N(0, intensity_noise) draw. A specular surface (car paint, car glass) mirrors the beam away unless
-/// it meets it head-on, and such returns report 0 — like the 51 % of SemanticKITTI's car points
-/// within 10 m (23-62 % farther, KITTI object frames alike); so do weak returns (above).
-/// Otherwise: reflectivity × (1 - w + w·cos) + noise. docs/synthetic.md has the measurement.
+/// mirror share, SurfaceSample) at `range_m` with |cos(incidence)| `cos_incidence`; `u` is
+/// uniform in [0,1) and `noise` a N(0, intensity_noise) draw. A specular surface (car paint, car
+/// glass) mirrors the beam away unless it meets it head-on, and such returns report 0 — like the
+/// 51 % of SemanticKITTI's car points within 10 m (23-62 % farther, KITTI object frames alike);
+/// so do weak returns (above). Otherwise: reflectivity × (1 - w + w·cos) + noise, w =
+/// incidence_weight. Non-finite inputs count as 0. docs/sim.md has the measurement.
 double lidarIntensity(float reflectivity, float mirror, double cos_incidence, double range_m, double u, double noise,
                       const LidarParams& params);
 
