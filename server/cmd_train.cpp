@@ -151,7 +151,7 @@ int runTrain(const std::vector<std::string>& raw_args) {
 
   cli::ArgParser p("semmap train", "Train a semmap model: Bayes ground split + Platt-calibrated one-vs-all RBF SVMs.");
   p.option("--data", "PATH[@A:B,...]", "labelled dataset, log or sim: URI; repeat for several; @ranges picks frames")
-      .option("--supplement", "PATH[@A:B,...]", "data used only for classes no --data labels (e.g. synthetic walls); repeatable")
+      .option("--supplement", "PATH[@A:B,...]", "data used only for classes no --data labels (e.g. synthetic walls; geometry experts take it only to refine a class --data labels, docs/training.md); repeatable")
       .option("--out", "FILE", "model file to write (.smm)")
       .option("--feature-set", "NAME", "minimal | icra07 | extgeom | extgeom-texture (Table 3; SIFT) | extgeom-remission (+ lidar remission) | extgeom-hog (extgeom + gradient histogram) | extgeom-hog-remission (both)", std::string("extgeom"))
       .option("--per-class", "N", "training data per class and classifier (paper: 8000)", std::string("8000"))
