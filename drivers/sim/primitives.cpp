@@ -115,6 +115,61 @@ std::optional<Hit> intersectEllipsoid(const Primitive& e, const Ray& ray, double
   return hit;
 }
 
+/// Box ∩ ellipsoid: the ray enters at the later of the two entries if that is before both exits.
+std::optional<Hit> intersectRoundedBox(const Primitive& rb, const Ray& ray, double t_min, double t_max) {
+  const Eigen::Vector3d o = rb.toLocal(ray.origin);
+  const Eigen::Vector3d d = rb.dirToLocal(ray.dir);
+  double t_near = -std::numeric_limits<double>::infinity();
+  double t_far = std::numeric_limits<double>::infinity();
+  int near_axis = -1;
+  for (int a = 0; a < 3; ++a) {
+    if (std::abs(d[a]) < 1e-12) {
+      if (std::abs(o[a]) > rb.half[a]) return std::nullopt;
+      continue;
+    }
+    double t0 = (-rb.half[a] - o[a]) / d[a];
+    double t1 = (rb.half[a] - o[a]) / d[a];
+    if (t0 > t1) std::swap(t0, t1);
+    if (t0 > t_near) {
+      t_near = t0;
+      near_axis = a;
+    }
+    t_far = std::min(t_far, t1);
+  }
+  const Eigen::Vector3d radii = rb.rounding * rb.half;
+  const Eigen::Vector3d os = o.cwiseQuotient(radii), ds = d.cwiseQuotient(radii);
+  const double qa = ds.squaredNorm(), qb = os.dot(ds), qc = os.squaredNorm() - 1.0;
+  const double disc = qb * qb - qa * qc;
+  if (disc < 0.0 || near_axis < 0) return std::nullopt;
+  const double root = std::sqrt(disc);
+  const double e0 = (-qb - root) / qa, e1 = (-qb + root) / qa;
+  const double t_in = std::max(t_near, e0), t_out = std::min(t_far, e1);
+  if (t_in > t_out || t_in <= t_min || t_in >= t_max) return std::nullopt;
+  Hit hit;
+  hit.t = t_in;
+  const Eigen::Vector3d p = o + t_in * d;
+  Eigen::Vector3d n_local;
+  int axis = near_axis;
+  if (t_near >= e0) {
+    n_local = Eigen::Vector3d::Zero();
+    n_local[axis] = d[axis] > 0 ? -1.0 : 1.0;
+  } else {
+    n_local = p.cwiseQuotient(radii.cwiseProduct(radii)).normalized();
+    axis = 0;  // the box face whose plane the point is nearest, relative to the half extents
+    for (int a = 1; a < 3; ++a)
+      if (std::abs(p[a]) / rb.half[a] > std::abs(p[axis]) / rb.half[axis]) axis = a;
+  }
+  hit.face = 2 * axis + (p[axis] > 0 ? 0 : 1);
+  hit.normal = rb.dirToWorld(n_local);
+  const double z_world = rb.centre.z() + p.z();
+  switch (axis) {
+    case 0: hit.uv = {p.y(), z_world}; break;
+    case 1: hit.uv = {p.x() + rb.u_offset, z_world}; break;
+    default: hit.uv = {p.x() + rb.u_offset, p.y()}; break;
+  }
+  return hit;
+}
+
 std::optional<Hit> intersectQuad(const Primitive& q, const Ray& ray, double t_min, double t_max) {
   const double denom = q.normal.dot(ray.dir);
   if (std::abs(denom) < 1e-12) return std::nullopt;
@@ -145,6 +200,14 @@ Primitive makeEllipsoid(const Eigen::Vector3d& centre, const Eigen::Vector3d& ra
   return makeOriented(Shape::kEllipsoid, centre, radii, yaw_rad, material);
 }
 
+Primitive makeRoundedBox(const Eigen::Vector3d& centre, const Eigen::Vector3d& half, double yaw_rad, Material material,
+                         double rounding) {
+  assert(rounding > 1.0);
+  Primitive p = makeOriented(Shape::kRoundedBox, centre, half, yaw_rad, material);
+  p.rounding = rounding;
+  return p;
+}
+
 Primitive makeQuad(const std::array<Eigen::Vector3d, 4>& vertices, Material material, const Eigen::Vector3d& u_axis,
                    const Eigen::Vector3d& v_axis, const Eigen::Vector2d& uv0) {
   Primitive q;
@@ -169,6 +232,7 @@ std::optional<Hit> intersect(const Primitive& primitive, const Ray& ray, double 
     case Shape::kQuad: return intersectQuad(primitive, ray, t_min, t_max);
     case Shape::kBox: return intersectBox(primitive, ray, t_min, t_max);
     case Shape::kEllipsoid: return intersectEllipsoid(primitive, ray, t_min, t_max);
+    case Shape::kRoundedBox: return intersectRoundedBox(primitive, ray, t_min, t_max);
   }
   return std::nullopt;
 }

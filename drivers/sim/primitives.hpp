@@ -37,7 +37,9 @@ struct Ray {
   Eigen::Vector3d at(double t) const { return origin + t * dir; }
 };
 
-enum class Shape : std::uint8_t { kQuad, kBox, kEllipsoid };
+/// kRoundedBox: a box intersected with the ellipsoid of radii `rounding` × its half extents
+/// (> 1): flat in the middle of its faces, curved towards its edges and corners, like a car body.
+enum class Shape : std::uint8_t { kQuad, kBox, kEllipsoid, kRoundedBox };
 
 /// One primitive. Boxes and ellipsoids live in a local frame rotated by `yaw` about +z around
 /// `centre` with half extents / radii `half`. Quads are the convex polygon `vertex[0..3]`
@@ -63,6 +65,8 @@ struct Primitive {
 
   /// Texture offset along a box's local x (a building's position along the street) [m].
   double u_offset = 0.0;
+  /// kRoundedBox: the ellipsoid's radii over the box's half extents (> 1; larger = flatter).
+  double rounding = 0.0;
   /// Material parameters, meaning per material (see materials.hpp); zero when unused.
   std::array<float, 4> material_params{};
 
@@ -87,6 +91,9 @@ struct Hit {
 Primitive makeBox(const Eigen::Vector3d& centre, const Eigen::Vector3d& half, double yaw_rad, Material material);
 Primitive makeEllipsoid(const Eigen::Vector3d& centre, const Eigen::Vector3d& radii, double yaw_rad,
                         Material material);
+/// Precondition: rounding > 1. Hits carry the box face (and its uv) whose plane is nearest.
+Primitive makeRoundedBox(const Eigen::Vector3d& centre, const Eigen::Vector3d& half, double yaw_rad, Material material,
+                         double rounding);
 /// Convex planar quad from four vertices in order; the normal is chosen counter-clockwise.
 /// Precondition: the vertices are coplanar, convex and not degenerate.
 Primitive makeQuad(const std::array<Eigen::Vector3d, 4>& vertices, Material material,

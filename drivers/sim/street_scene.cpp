@@ -12,6 +12,12 @@ namespace {
 
 using Colour = Eigen::Vector3f;
 
+/// Car body and cabin: box ∩ ellipsoid of these radii / half extents (Shape::kRoundedBox). With
+/// 1.25 a body's sides are flat only in their middle third; the cabin's windscreens and roof
+/// edges curve more (1.15).
+constexpr double kBodyRounding = 1.25;
+constexpr double kCabinRounding = 1.15;
+
 enum class Verge { kNone, kGrass, kDirtPath };
 /// What stands on a lot: a building of one wall material, a garden, or a public footpath
 /// (a dirt track between the lots, leading away from the street).
@@ -515,12 +521,17 @@ class StreetBuilder {
     const Eigen::Vector2d xy = c.offset(side * d);
     // Parked facing the traffic of its side (left side: along +s).
     const double yaw = c.heading_rad + (side > 0 ? 0.0 : M_PI) + rng_.uniform(-0.03, 0.03);
-    Primitive body = makeBox(Eigen::Vector3d(xy.x(), xy.y(), clearance + 0.5 * body_h),
-                             Eigen::Vector3d(0.5 * length, 0.5 * width, 0.5 * body_h), yaw, Material::kVehicleBody);
+    // Rounded, not boxes: a real car's panels curve towards every edge (a box's flat sides read
+    // as a wall to any geometry classifier: docs/sim.md, "Cars").
+    Primitive body = makeRoundedBox(Eigen::Vector3d(xy.x(), xy.y(), clearance + 0.5 * body_h),
+                                    Eigen::Vector3d(0.5 * length, 0.5 * width, 0.5 * body_h), yaw, Material::kVehicleBody,
+                                    kBodyRounding);
     add(body, id, paint);
     const Eigen::Vector3d cabin_offset = body.dirToWorld(Eigen::Vector3d(-0.05 * length, 0.0, 0.0));
-    add(makeBox(Eigen::Vector3d(xy.x() + cabin_offset.x(), xy.y() + cabin_offset.y(), clearance + body_h + 0.5 * cabin_h),
-                Eigen::Vector3d(0.5 * cabin_l, 0.5 * width - 0.08, 0.5 * cabin_h), yaw, Material::kVehicleCabin),
+    add(makeRoundedBox(Eigen::Vector3d(xy.x() + cabin_offset.x(), xy.y() + cabin_offset.y(),
+                                       clearance + body_h + 0.5 * cabin_h),
+                       Eigen::Vector3d(0.5 * cabin_l, 0.5 * width - 0.08, 0.5 * cabin_h), yaw, Material::kVehicleCabin,
+                       kCabinRounding),
         id, paint);
     const double wheel_r = suv ? 0.36 : 0.32;
     for (double fx : {-1.0, 1.0}) {

@@ -72,6 +72,55 @@ TEST(SimPrimitives, EllipsoidHitLiesOnItsSurface) {
   EXPECT_GT(hits, 100);
 }
 
+/// Box ∩ ellipsoid: flat where the ellipsoid contains the face, on the ellipsoid at the edges
+/// and corners, never outside either; a ray that would clip a corner of the box misses.
+TEST(SimPrimitives, RoundedBoxIsFlatInTheMiddleAndCurvedAtItsEdges) {
+  const Eigen::Vector3d half(2.0, 0.9, 0.4);
+  const double k = 1.25;
+  const Primitive car = makeRoundedBox({0, 0, 1}, half, 0.3, Material::kVehicleBody, k);
+  const Primitive box = makeBox({0, 0, 1}, half, 0.3, Material::kVehicleBody);
+  // Face centre: as the box.
+  const Eigen::Vector3d side = car.centre + car.dirToWorld({0, 5, 0});
+  const auto flat = intersect(car, rayFrom(side, car.centre), 0.0, 100.0);
+  const auto flat_box = intersect(box, rayFrom(side, car.centre), 0.0, 100.0);
+  ASSERT_TRUE(flat && flat_box);
+  EXPECT_NEAR(flat->t, flat_box->t, 1e-9);
+  EXPECT_EQ(flat->face, flat_box->face);
+  EXPECT_TRUE(flat->normal.isApprox(flat_box->normal, 1e-9));
+  // Rays aimed at points near the top edge of the side: entered later than the box, on the
+  // ellipsoid, inside the box, with a normal tilted up from the side's; the face is the side's or,
+  // nearer the top, the roof's.
+  Rng rng(3);
+  int curved = 0;
+  for (int i = 0; i < 500; ++i) {
+    const Eigen::Vector3d target_local(rng.uniform(-1.0, 1.0), 0.0, rng.uniform(0.2, 0.39));
+    const Eigen::Vector3d target = car.centre + car.dirToWorld(target_local);
+    const Ray ray = rayFrom(target + car.dirToWorld({0, 5, 0}), target);
+    const auto hr = intersect(car, ray, 0.0, 100.0);
+    const auto hb = intersect(box, ray, 0.0, 100.0);
+    ASSERT_TRUE(hb);
+    if (!hr) continue;
+    EXPECT_GE(hr->t, hb->t - 1e-9);
+    const Eigen::Vector3d p = car.toLocal(ray.at(hr->t));
+    EXPECT_TRUE((p.cwiseAbs().array() <= half.array() + 1e-9).all());
+    const double e = p.cwiseQuotient(k * half).squaredNorm();
+    EXPECT_LE(e, 1.0 + 1e-9);
+    if (hr->t > hb->t + 1e-6) {
+      ++curved;
+      EXPECT_NEAR(e, 1.0, 1e-9) << "a point not on the box's face lies on the ellipsoid";
+      EXPECT_GT(car.dirToLocal(hr->normal).z(), 0.0);
+      EXPECT_TRUE(hr->face == 2 || hr->face == 4) << hr->face;  // +y, or +z high on the curve
+    }
+  }
+  EXPECT_GT(curved, 100);
+  // Straight at a box corner: the rounding cut it off.
+  const Eigen::Vector3d corner = car.centre + car.dirToWorld(half * 0.99);
+  const Eigen::Vector3d outside = corner + car.dirToWorld({0, 5, 0});
+  const auto at_corner = intersect(car, rayFrom(outside, corner), 0.0, 100.0);
+  EXPECT_TRUE(intersect(box, rayFrom(outside, corner), 0.0, 100.0));
+  EXPECT_FALSE(at_corner && at_corner->t < (outside - corner).norm()) << "the corner is outside the ellipsoid";
+}
+
 TEST(SimPrimitives, QuadInsideTestAndTextureFrame) {
   // A trapezoid on z = 0.1, counter-clockwise from above.
   const Primitive q = makeQuad({Eigen::Vector3d(0, 0, 0.1), Eigen::Vector3d(4, 0, 0.1), Eigen::Vector3d(4, 3, 0.1),
