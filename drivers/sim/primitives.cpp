@@ -57,41 +57,57 @@ Primitive makeOriented(Shape shape, const Eigen::Vector3d& centre, const Eigen::
   return p;
 }
 
+/// Where a ray (local origin o, direction d) enters and leaves a box's three slabs.
+struct Slabs {
+  double t_near = -std::numeric_limits<double>::infinity();
+  double t_far = std::numeric_limits<double>::infinity();
+  int near_axis = -1;  // the axis of the face it enters through
+};
+
+std::optional<Slabs> boxSlabs(const Eigen::Vector3d& half, const Eigen::Vector3d& o, const Eigen::Vector3d& d) {
+  Slabs s;
+  for (int a = 0; a < 3; ++a) {
+    if (std::abs(d[a]) < 1e-12) {
+      if (std::abs(o[a]) > half[a]) return std::nullopt;  // parallel and outside the slab
+      continue;
+    }
+    double t0 = (-half[a] - o[a]) / d[a];
+    double t1 = (half[a] - o[a]) / d[a];
+    if (t0 > t1) std::swap(t0, t1);
+    if (t0 > s.t_near) {
+      s.t_near = t0;
+      s.near_axis = a;
+    }
+    s.t_far = std::min(s.t_far, t1);
+    if (s.t_near > s.t_far) return std::nullopt;
+  }
+  if (s.near_axis < 0) return std::nullopt;
+  return s;
+}
+
+/// Texture coordinates of a box's local point `p` on the face across `axis`.
+Eigen::Vector2d boxUv(const Primitive& box, const Eigen::Vector3d& p, int axis) {
+  const double z_world = box.centre.z() + p.z();
+  switch (axis) {
+    case 0: return {p.y(), z_world};
+    case 1: return {p.x() + box.u_offset, z_world};
+    default: return {p.x() + box.u_offset, p.y()};
+  }
+}
+
 std::optional<Hit> intersectBox(const Primitive& box, const Ray& ray, double t_min, double t_max) {
   const Eigen::Vector3d o = box.toLocal(ray.origin);
   const Eigen::Vector3d d = box.dirToLocal(ray.dir);
-  double t_near = -std::numeric_limits<double>::infinity();
-  double t_far = std::numeric_limits<double>::infinity();
-  int near_axis = -1;
-  for (int a = 0; a < 3; ++a) {
-    if (std::abs(d[a]) < 1e-12) {
-      if (std::abs(o[a]) > box.half[a]) return std::nullopt;  // parallel and outside the slab
-      continue;
-    }
-    double t0 = (-box.half[a] - o[a]) / d[a];
-    double t1 = (box.half[a] - o[a]) / d[a];
-    if (t0 > t1) std::swap(t0, t1);
-    if (t0 > t_near) {
-      t_near = t0;
-      near_axis = a;
-    }
-    t_far = std::min(t_far, t1);
-    if (t_near > t_far) return std::nullopt;
-  }
-  if (near_axis < 0 || t_near <= t_min || t_near >= t_max) return std::nullopt;
+  const auto slabs = boxSlabs(box.half, o, d);
+  if (!slabs || slabs->t_near <= t_min || slabs->t_near >= t_max) return std::nullopt;
+  const int axis = slabs->near_axis;
   Hit hit;
-  hit.t = t_near;
+  hit.t = slabs->t_near;
   Eigen::Vector3d n_local = Eigen::Vector3d::Zero();
-  n_local[near_axis] = d[near_axis] > 0 ? -1.0 : 1.0;  // the face the ray enters through
-  hit.face = 2 * near_axis + (n_local[near_axis] > 0 ? 0 : 1);
+  n_local[axis] = d[axis] > 0 ? -1.0 : 1.0;  // the face the ray enters through
+  hit.face = 2 * axis + (n_local[axis] > 0 ? 0 : 1);
   hit.normal = box.dirToWorld(n_local);
-  const Eigen::Vector3d p = o + t_near * d;
-  const double z_world = box.centre.z() + p.z();
-  switch (near_axis) {
-    case 0: hit.uv = {p.y(), z_world}; break;
-    case 1: hit.uv = {p.x() + box.u_offset, z_world}; break;
-    default: hit.uv = {p.x() + box.u_offset, p.y()}; break;
-  }
+  hit.uv = boxUv(box, o + hit.t * d, axis);
   return hit;
 }
 
@@ -119,28 +135,14 @@ std::optional<Hit> intersectEllipsoid(const Primitive& e, const Ray& ray, double
 std::optional<Hit> intersectRoundedBox(const Primitive& rb, const Ray& ray, double t_min, double t_max) {
   const Eigen::Vector3d o = rb.toLocal(ray.origin);
   const Eigen::Vector3d d = rb.dirToLocal(ray.dir);
-  double t_near = -std::numeric_limits<double>::infinity();
-  double t_far = std::numeric_limits<double>::infinity();
-  int near_axis = -1;
-  for (int a = 0; a < 3; ++a) {
-    if (std::abs(d[a]) < 1e-12) {
-      if (std::abs(o[a]) > rb.half[a]) return std::nullopt;
-      continue;
-    }
-    double t0 = (-rb.half[a] - o[a]) / d[a];
-    double t1 = (rb.half[a] - o[a]) / d[a];
-    if (t0 > t1) std::swap(t0, t1);
-    if (t0 > t_near) {
-      t_near = t0;
-      near_axis = a;
-    }
-    t_far = std::min(t_far, t1);
-  }
+  const auto slabs = boxSlabs(rb.half, o, d);
+  if (!slabs) return std::nullopt;
+  const double t_near = slabs->t_near, t_far = slabs->t_far;
   const Eigen::Vector3d radii = rb.rounding * rb.half;
   const Eigen::Vector3d os = o.cwiseQuotient(radii), ds = d.cwiseQuotient(radii);
   const double qa = ds.squaredNorm(), qb = os.dot(ds), qc = os.squaredNorm() - 1.0;
   const double disc = qb * qb - qa * qc;
-  if (disc < 0.0 || near_axis < 0) return std::nullopt;
+  if (disc < 0.0) return std::nullopt;
   const double root = std::sqrt(disc);
   const double e0 = (-qb - root) / qa, e1 = (-qb + root) / qa;
   const double t_in = std::max(t_near, e0), t_out = std::min(t_far, e1);
@@ -149,7 +151,7 @@ std::optional<Hit> intersectRoundedBox(const Primitive& rb, const Ray& ray, doub
   hit.t = t_in;
   const Eigen::Vector3d p = o + t_in * d;
   Eigen::Vector3d n_local;
-  int axis = near_axis;
+  int axis = slabs->near_axis;
   if (t_near >= e0) {
     n_local = Eigen::Vector3d::Zero();
     n_local[axis] = d[axis] > 0 ? -1.0 : 1.0;
@@ -161,12 +163,7 @@ std::optional<Hit> intersectRoundedBox(const Primitive& rb, const Ray& ray, doub
   }
   hit.face = 2 * axis + (p[axis] > 0 ? 0 : 1);
   hit.normal = rb.dirToWorld(n_local);
-  const double z_world = rb.centre.z() + p.z();
-  switch (axis) {
-    case 0: hit.uv = {p.y(), z_world}; break;
-    case 1: hit.uv = {p.x() + rb.u_offset, z_world}; break;
-    default: hit.uv = {p.x() + rb.u_offset, p.y()}; break;
-  }
+  hit.uv = boxUv(rb, p, axis);
   return hit;
 }
 
