@@ -28,10 +28,11 @@ double lidarIntensity(float reflectivity, float mirror, double cos_incidence, do
   const double cos_i = unit(cos_incidence);
   const double rho = unit(reflectivity);
   // A specular surface sends the beam back only near normal incidence (a cos^8 lobe).
-  const double mirrored = unit(mirror) * (1.0 - std::pow(cos_i, 8.0));
+  const double mirrored = params.specular ? unit(mirror) * (1.0 - std::pow(cos_i, 8.0)) : 0.0;
   const double r = std::isfinite(range_m) ? std::max(range_m, 0.1) : 0.1;
   const double energy = rho * cos_i * (10.0 / r) * (10.0 / r);
-  const double weak = 1.0 / (1.0 + energy / std::max(params.weak_return_energy, 1e-12));
+  const double weak =
+      params.weak_return_energy > 0.0 ? 1.0 / (1.0 + energy / params.weak_return_energy) : 0.0;
   const double zero = 1.0 - (1.0 - mirrored) * (1.0 - weak);
   if (u < zero) return 0.0;
   const double w = std::clamp(params.incidence_weight, 0.0, 1.0);

@@ -35,8 +35,10 @@ struct LidarParams {
   double incidence_weight = 0.2;
   /// Return "energy" ρ·|cos(incidence)|·(10 m / range)² at which half the returns report an
   /// intensity of 0 (too weak to grade): KITTI road beyond 25 m reports 0 in 54 % of returns,
-  /// walls there in 10 %.
+  /// walls there in 10 %. 0: no return is too weak.
   double weak_return_energy = 0.0008;
+  /// Specular surfaces (SurfaceSample::mirror) mirror the beam away; false ignores `mirror`.
+  bool specular = true;
 };
 
 /// Intensity in [0,1] that the lidar reports for a return off a surface (its reflectivity and

@@ -24,7 +24,7 @@ constexpr double kKittiWidth_px = 1242.0, kKittiFx_px = 721.5377;
 const char* const kValidKeys =
     "frames, seed, length_m, speed_mps, period_s, curviness, width, height, fx, beams, azimuth_step_deg, "
     "max_range_m, lidar_height_m, calib_offset_deg, calib_offset_m, calib, camera, lidar, noise, range_noise_m, "
-    "intensity_noise, dropout, image_noise, gps_sigma_m, heading_sigma_deg, gps_tau_s, origin, sun_azimuth_deg, "
+    "intensity_noise, dropout, intensity_incidence, weak_return_energy, specular, image_noise, gps_sigma_m, heading_sigma_deg, gps_tau_s, origin, sun_azimuth_deg, "
     "sun_elevation_deg";
 
 // Independent random streams, so that e.g. changing the noise never changes the scene.
@@ -119,6 +119,8 @@ bool SimStreetParams::isValid(std::string* key, std::string* why) const {
   if (!(range_noise_m >= 0.0 && range_noise_m <= 1.0)) return fail("range_noise_m", "must be in [0, 1]");
   if (!(intensity_noise >= 0.0 && intensity_noise <= 1.0)) return fail("intensity_noise", "must be in [0, 1]");
   if (!(dropout >= 0.0 && dropout <= 0.99)) return fail("dropout", "must be in [0, 0.99]");
+  if (!(intensity_incidence >= 0.0 && intensity_incidence <= 1.0)) return fail("intensity_incidence", "must be in [0, 1]");
+  if (!(weak_return_energy >= 0.0 && weak_return_energy <= 1.0)) return fail("weak_return_energy", "must be in [0, 1]");
   if (!(image_noise >= 0.0 && image_noise <= 100.0)) return fail("image_noise", "must be in [0, 100]");
   if (!(gps_sigma_m >= 0.0 && gps_sigma_m <= 20.0)) return fail("gps_sigma_m", "must be in [0, 20]");
   if (!(heading_sigma_deg >= 0.0 && heading_sigma_deg <= 10.0)) return fail("heading_sigma_deg", "must be in [0, 10]");
@@ -154,6 +156,9 @@ SimStreetParams SimStreetParams::fromUri(const std::string& uri) {
   if (auto v = q.number("range_noise_m", 0.0, 1.0)) p.range_noise_m = *v;
   if (auto v = q.number("intensity_noise", 0.0, 1.0)) p.intensity_noise = *v;
   if (auto v = q.number("dropout", 0.0, 0.99)) p.dropout = *v;
+  if (auto v = q.number("intensity_incidence", 0.0, 1.0)) p.intensity_incidence = *v;
+  if (auto v = q.number("weak_return_energy", 0.0, 1.0)) p.weak_return_energy = *v;
+  if (auto v = q.boolean("specular")) p.specular = *v;
   if (auto v = q.number("image_noise", 0.0, 100.0)) p.image_noise = *v;
   if (auto v = q.number("gps_sigma_m", 0.0, 20.0)) p.gps_sigma_m = *v;
   if (auto v = q.number("heading_sigma_deg", 0.0, 10.0)) p.heading_sigma_deg = *v;
@@ -289,6 +294,9 @@ sim::LidarScan SimStreetSource::frameScan(std::size_t i) const {
   lidar.range_noise_m = params_.noise * params_.range_noise_m;
   lidar.intensity_noise = params_.noise * params_.intensity_noise;
   lidar.dropout = std::min(0.99, params_.noise * params_.dropout);
+  lidar.incidence_weight = params_.intensity_incidence;
+  lidar.weak_return_energy = params_.weak_return_energy;
+  lidar.specular = params_.specular;
   sim::Rng rng(streamSeed(params_.seed, kLidarNoise, i));
   return sim::castLidar(scene_->scene(), scene_->textureSeed(), T_world_lidar_true_[i], lidar, rng);
 }

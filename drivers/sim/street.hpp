@@ -62,6 +62,10 @@ struct SimStreetParams {
   /// Generate images / scans (URI `camera=0` or `lidar=0` skips one, e.g. for fast mapping drives).
   bool camera = true;
   bool lidar = true;
+  /// Lidar intensity model (sim::LidarParams, docs/sim.md; defaults: KITTI's HDL-64E).
+  double intensity_incidence = 0.2;   // share of the intensity that follows |cos(incidence)|
+  double weak_return_energy = 0.0008; // energy at which half the returns read 0; 0 = never
+  bool specular = true;               // car paint and glass mirror the beam away (read 0)
 
   // ---- noise ----
   double noise = 1.0;               // multiplies every noise source below; 0 = noiseless

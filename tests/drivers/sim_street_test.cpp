@@ -286,8 +286,9 @@ TEST(SimStreet, CameraOrLidarCanBeSwitchedOff) {
 
 /// The street's lidar reports what KITTI's HDL-64E does per class (docs/sim.md): road and
 /// pavement about 0.3, cars 0 in a large share of their points, walls rarely 0.
-TEST(SimStreet, IntensityPerClassResemblesKitti) {
-  const SimStreetSource street = open(kFast + "&frames=2&camera=0&seed=5");
+/// Intensity per class of the points within 25 m of a street's first two frames.
+std::map<std::string, std::vector<float>> intensityByClass(const std::string& uri) {
+  const SimStreetSource street = open(uri);
   std::map<std::string, std::vector<float>> by_class;
   for (std::size_t f = 0; f < street.size(); ++f) {
     const Frame frame = street.frame(f);
@@ -297,10 +298,16 @@ TEST(SimStreet, IntensityPerClassResemblesKitti) {
           frame.points_lidar(i, 3));
     }
   }
-  auto zeroShare = [&](const std::string& c) {
-    const auto& v = by_class.at(c);
-    return static_cast<double>(std::count(v.begin(), v.end(), 0.0f)) / static_cast<double>(v.size());
-  };
+  return by_class;
+}
+
+double zeroShareOf(const std::vector<float>& v) {
+  return static_cast<double>(std::count(v.begin(), v.end(), 0.0f)) / static_cast<double>(v.size());
+}
+
+TEST(SimStreet, IntensityPerClassResemblesKitti) {
+  auto by_class = intensityByClass(kFast + "&frames=2&camera=0&seed=5");
+  auto zeroShare = [&](const std::string& c) { return zeroShareOf(by_class.at(c)); };
   auto medianOfReturns = [&](const std::string& c) {
     std::vector<float> v;
     for (float x : by_class.at(c))
@@ -313,6 +320,10 @@ TEST(SimStreet, IntensityPerClassResemblesKitti) {
   EXPECT_LT(zeroShare("tarmac"), 0.12);                // KITTI: 9-10 %
   EXPECT_GT(zeroShare("vehicle"), 0.2);                // KITTI: 23-51 %
   EXPECT_LT(zeroShare("vehicle"), 0.6);
+  // Another sensor: no specular or weak returns read 0 (only the intensity noise's clamp can).
+  auto matte = intensityByClass(kFast + "&frames=2&camera=0&seed=5&specular=0&weak_return_energy=0");
+  EXPECT_LT(zeroShareOf(matte.at("vehicle")), 0.05);  // dark glass and tyres near 0 can clamp
+  EXPECT_EQ(zeroShareOf(matte.at("tarmac")), 0.0);
 }
 
 TEST(SimStreet, UriErrorsNameTheKey) {
@@ -325,7 +336,10 @@ TEST(SimStreet, UriErrorsNameTheKey) {
                         Case{"sim:street?beams=0", "beams"}, Case{"sim:street?noise=-1", "noise"},
                         Case{"sim:street?calib=wrong", "calib"}, Case{"sim:street?origin=1,2", "origin"},
                         Case{"sim:street?seed=1&seed=2", "seed"}, Case{"sim:street?width=10", "width"},
-                        Case{"sim:street?length_m=1e400", "length_m"}}) {
+                        Case{"sim:street?length_m=1e400", "length_m"},
+                        Case{"sim:street?intensity_incidence=-0.1", "intensity_incidence"},
+                        Case{"sim:street?weak_return_energy=2", "weak_return_energy"},
+                        Case{"sim:street?specular=maybe", "specular"}}) {
     const Error e = errorOf([&] { SimStreetParams::fromUri(c.uri); });
     EXPECT_EQ(e.kind(), ErrorKind::kInvalidArgument) << c.uri;
     EXPECT_EQ(e.where(), c.key) << c.uri << ": " << e.what();
