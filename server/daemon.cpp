@@ -879,16 +879,15 @@ struct Daemon::Impl {
       log("query cap adapts between " + std::to_string(static_cast<long>(c.min_requests_per_s)) + " and " +
           std::to_string(static_cast<long>(c.max_requests_per_s)) + " requests/s to what labelling leaves");
     }
+    const auto stopping = [&] { return stop_requested; };
     std::unique_lock lock(stop_mutex);
-    while (!stop_requested) {
-      if (!governor) {
-        stop_cv.wait(lock, [&] { return stop_requested; });
-        break;
-      }
-      if (stop_cv.wait_for(lock, kRateGovernorPeriod, [&] { return stop_requested; })) break;
-      const double rate = governor->update(
-          {metrics.framesDropped("queue_full"), metrics.queueDepth(), metrics.queueCapacity()});
-      api->setRequestRateCap(rate);
+    if (!governor) {
+      stop_cv.wait(lock, stopping);
+      return;
+    }
+    while (!stop_cv.wait_for(lock, kRateGovernorPeriod, stopping)) {
+      api->setRequestRateCap(
+          governor->update({metrics.framesDropped("queue_full"), metrics.queueDepth(), metrics.queueCapacity()}));
     }
   }
 

@@ -28,7 +28,8 @@ double lidarIntensity(float reflectivity, float mirror, double cos_incidence, do
   const double cos_i = unit(cos_incidence);
   const double rho = unit(reflectivity);
   // A specular surface sends the beam back only near normal incidence (a cos^8 lobe).
-  const double mirrored = params.specular ? unit(mirror) * (1.0 - std::pow(cos_i, 8.0)) : 0.0;
+  const double c2 = cos_i * cos_i, c4 = c2 * c2;
+  const double mirrored = params.specular ? unit(mirror) * (1.0 - c4 * c4) : 0.0;
   const double r = std::isfinite(range_m) ? std::max(range_m, 0.1) : 0.1;
   const double energy = rho * cos_i * (10.0 / r) * (10.0 / r);
   const double weak =
