@@ -5,6 +5,8 @@
 #include <cassert>
 #include <cmath>
 #include <mutex>
+#include <functional>
+#include <map>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
 #include <random>
@@ -85,6 +87,7 @@ bool TrainingOptions::isValid(std::string* why) const {
   if (folds < 2) return fail("folds must be >= 2");
   if (threads < 1) return fail("threads must be >= 1");
   if (!(min_refinement_accuracy >= 0 && min_refinement_accuracy <= 1)) return fail("min_refinement_accuracy must be in [0, 1]");
+  if (!(supplement_mix >= 0 && supplement_mix < 1)) return fail("supplement_mix must be in [0, 1)");
   if (!ground.isValid(&inner)) return fail("ground." + inner);
   if (!svm.isValid(&inner)) return fail("svm." + inner);
   if (!fast.isValid(&inner)) return fail("fast." + inner);
@@ -416,6 +419,7 @@ struct ExpertData {
   std::vector<int> columns;
   SampleMatrix x;
   std::vector<ClassId> label;
+  std::vector<std::uint8_t> supplementary;  // per row: from a --supplement source
 };
 
 bool nodeInBranch(const ClassSet& classes, ClassId node, Branch branch) {
@@ -430,7 +434,13 @@ bool coversBranch(const ClassSet& classes, ClassId node, Branch branch) {
   return true;
 }
 
-ExpertData gatherExpertData(const TrainingSet& data, const ExpertConfig& config, const std::vector<int>& columns) {
+/// Supplementary rows that make up `share` of a target with `regular` regular rows.
+std::size_t mixedRows(double share, std::size_t regular) {
+  return static_cast<std::size_t>(std::llround(share / (1.0 - share) * static_cast<double>(regular)));
+}
+
+ExpertData gatherExpertData(const TrainingSet& data, const ExpertConfig& config, const std::vector<int>& columns,
+                            double supplement_mix) {
   const ClassSet& classes = data.classes();
   auto eligible = [&](const TrainingSet::Key& key) {
     if (std::find(config.kinds.begin(), config.kinds.end(), key.kind) == config.kinds.end()) return false;
@@ -438,35 +448,52 @@ ExpertData gatherExpertData(const TrainingSet& data, const ExpertConfig& config,
     return config.branch == Branch::kAll || !coversBranch(classes, key.label, config.branch);
   };
   std::set<ClassId> regular_labels;
+  std::map<ClassId, std::size_t> regular_rows;
   for (const auto& [key, r] : data.reservoirs())
-    if (!key.supplementary && eligible(key) && r.count() > 0) regular_labels.insert(key.label);
+    if (!key.supplementary && eligible(key) && r.count() > 0) {
+      regular_labels.insert(key.label);
+      regular_rows[key.label] += r.count();
+    }
 
-  ExpertData d;
-  d.config = config;
-  d.columns = columns;
-  std::size_t n = 0;
   auto refinesRegular = [&](ClassId label) {
     for (ClassId r : regular_labels)
       if (r != label && classes.covers(r, label)) return true;
     return false;
   };
-  auto use = [&](const TrainingSet::Key& key) {
-    if (!eligible(key)) return false;
-    if (!key.supplementary) return true;
-    // Supplementary rows only fill labels that no regular row of this expert has.
+  // Supplementary rows fill labels that no regular row of this expert has.
+  auto fills = [&](const TrainingSet::Key& key) {
+    if (!eligible(key) || !key.supplementary) return false;
     if (config.supplement == SupplementUse::kNone || regular_labels.count(key.label)) return false;
     return config.supplement == SupplementUse::kAny || regular_labels.empty() || refinesRegular(key.label);
   };
-  for (const auto& [key, r] : data.reservoirs())
-    if (use(key)) n += r.count();
+  bool takes_supplement = false;
+  for (const auto& [key, r] : data.reservoirs()) takes_supplement = takes_supplement || (fills(key) && r.count() > 0);
+  // Rows taken from each reservoir: all of a regular one or a filling one; of a supplementary
+  // reservoir whose label the regular rows have, a share when the expert takes supplementary
+  // rows at all (the domain mix, TrainingOptions::supplement_mix; planTargets caps every
+  // target's supplementary rows at the same share).
+  auto rowsOf = [&](const TrainingSet::Key& key, std::size_t count) -> std::size_t {
+    if (!eligible(key)) return 0;
+    if (!key.supplementary || fills(key)) return count;
+    if (!takes_supplement || supplement_mix <= 0 || !regular_labels.count(key.label)) return 0;
+    return std::min(count, mixedRows(supplement_mix, regular_rows[key.label]));
+  };
+
+  ExpertData d;
+  d.config = config;
+  d.columns = columns;
+  std::size_t n = 0;
+  for (const auto& [key, r] : data.reservoirs()) n += rowsOf(key, r.count());
   d.x.resize(static_cast<Eigen::Index>(n), static_cast<Eigen::Index>(columns.size()));
   Eigen::Index row = 0;
   for (const auto& [key, r] : data.reservoirs()) {
-    if (!use(key)) continue;
-    for (std::size_t i = 0; i < r.count(); ++i, ++row) {
-      const float* src = r.row(i);
+    const std::size_t take = rowsOf(key, r.count());
+    for (std::size_t k = 0; k < take; ++k, ++row) {
+      // Evenly spaced through the reservoir: its order follows the frames it was filled from.
+      const float* src = r.row(k * r.count() / take);
       for (std::size_t j = 0; j < columns.size(); ++j) d.x(row, static_cast<Eigen::Index>(j)) = src[columns[j]];
       d.label.push_back(key.label);
+      d.supplementary.push_back(key.supplementary ? 1 : 0);
     }
   }
   return d;
@@ -546,6 +573,17 @@ struct ExpertPlanT {
   std::set<ClassId> covered_leaves;
 };
 
+/// The rows of one target: its regular rows, and of its supplementary rows all when it has no
+/// regular ones, else up to TrainingOptions::supplement_mix of the target's rows, evenly spaced.
+std::vector<std::uint32_t> targetRows(const ExpertData& d, const std::function<bool(ClassId)>& covered, double share) {
+  std::vector<std::uint32_t> regular, supplementary;
+  for (std::size_t i = 0; i < d.label.size(); ++i)
+    if (covered(d.label[i])) (d.supplementary[i] ? supplementary : regular).push_back(static_cast<std::uint32_t>(i));
+  const std::size_t take = regular.empty() ? supplementary.size() : std::min(supplementary.size(), mixedRows(share, regular.size()));
+  for (std::size_t k = 0; k < take; ++k) regular.push_back(supplementary[k * supplementary.size() / take]);
+  return regular;
+}
+
 /// Chooses the targets of one expert and queues its classifiers (see training.hpp).
 bool planTargets(ExpertPlanT& plan, std::size_t expert_index, const TrainingOptions& o, const ClassSet& classes,
                  std::vector<Job>& jobs, std::vector<std::string>& notes) {
@@ -557,8 +595,8 @@ bool planTargets(ExpertPlanT& plan, std::size_t expert_index, const TrainingOpti
     std::optional<ClassId> ground_root;
     for (const auto& n : classes.nodes())
       if (!n.parent && n.is_ground) ground_root = n.id;
-    std::vector<std::uint32_t> g, ng;
-    for (std::size_t i = 0; i < d.label.size(); ++i) (classes.info(d.label[i]).is_ground ? g : ng).push_back(static_cast<std::uint32_t>(i));
+    const auto g = targetRows(d, [&](ClassId l) { return classes.info(l).is_ground; }, o.supplement_mix);
+    const auto ng = targetRows(d, [&](ClassId l) { return !classes.info(l).is_ground; }, o.supplement_mix);
     if (!ground_root || g.size() < static_cast<std::size_t>(o.min_samples) || ng.size() < static_cast<std::size_t>(o.min_samples)) {
       notes.push_back(name + ": skipped (needs ground and non-ground image data)");
       return false;
@@ -586,13 +624,16 @@ bool planTargets(ExpertPlanT& plan, std::size_t expert_index, const TrainingOpti
     plan.top.clear();
     return false;
   }
+  // A target with regular rows takes supplementary rows (of its own label or of leaves under it)
+  // up to TrainingOptions::supplement_mix of its rows, evenly across them; one with none takes
+  // them all. Synthetic wall materials beside real walls would otherwise make "looks synthetic"
+  // evidence for `wall` against foliage and vehicles with a few synthetic rows or none.
   std::vector<std::vector<std::uint32_t>> rows_of_top(plan.top.size());
   std::map<ClassId, std::vector<std::uint32_t>> rows_of_leaf;
-  for (std::size_t i = 0; i < d.label.size(); ++i) {
-    for (std::size_t t = 0; t < plan.top.size(); ++t)
-      if (classes.covers(plan.top[t], d.label[i])) rows_of_top[t].push_back(static_cast<std::uint32_t>(i));
+  for (std::size_t t = 0; t < plan.top.size(); ++t)
+    rows_of_top[t] = targetRows(d, [&](ClassId l) { return classes.covers(plan.top[t], l); }, o.supplement_mix);
+  for (std::size_t i = 0; i < d.label.size(); ++i)
     if (classes.info(d.label[i]).is_leaf) rows_of_leaf[d.label[i]].push_back(static_cast<std::uint32_t>(i));
-  }
   std::vector<TargetRows> tops;
   for (std::size_t t = 0; t < plan.top.size(); ++t) {
     tops.push_back(splitRows(plan.top[t], rows_of_top[t], o, rng));
@@ -728,7 +769,7 @@ Model trainModel(const TrainingSet& data, const TrainingOptions& options,
   std::vector<Job> jobs;
   std::vector<FeatureScaling> scalings;
   for (const auto& [config, columns] : configs) {
-    ExpertPlanT plan{gatherExpertData(data, config, columns), {}, {}};
+    ExpertPlanT plan{gatherExpertData(data, config, columns, options.supplement_mix), {}, {}};
     // Scale before planning: the rows are then final and shared by every classifier.
     FeatureScaling scaling = FeatureScaling::fit(plan.data.x);
     scaling.apply(plan.data.x);

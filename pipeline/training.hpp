@@ -205,6 +205,11 @@ struct TrainingOptions {
   /// held-out ground / non-ground error rose on CamVid (models/README.md), while the class
   /// experts gain from them.
   bool splitter_texture = false;
+  /// The domain mix: an expert that takes `--supplement` rows for labels its regular rows lack
+  /// (synthetic grass beside real pavement) also takes supplementary rows of the labels its
+  /// regular rows have, up to this share of each such label's rows, so that looking synthetic
+  /// is not evidence for the synthetic-only classes. 0 = the former rule (docs/training.md).
+  double supplement_mix = 0.15;
   /// Classifiers trained concurrently.
   int threads = 2;
   std::uint32_t seed = 1;

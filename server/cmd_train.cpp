@@ -151,7 +151,7 @@ int runTrain(const std::vector<std::string>& raw_args) {
 
   cli::ArgParser p("semmap train", "Train a semmap model: Bayes ground split + Platt-calibrated one-vs-all RBF SVMs.");
   p.option("--data", "PATH[@A:B,...]", "labelled dataset, log or sim: URI; repeat for several; @ranges picks frames")
-      .option("--supplement", "PATH[@A:B,...]", "data used only for classes no --data labels (e.g. synthetic walls; geometry experts take it only to refine a class --data labels, docs/training.md); repeatable")
+      .option("--supplement", "PATH[@A:B,...]", "data for classes no --data labels (e.g. synthetic walls; geometry experts take it only to refine a class --data labels), mixed into the other classes up to --supplement-mix (docs/training.md); repeatable")
       .option("--out", "FILE", "model file to write (.smm)")
       .option("--feature-set", "NAME", "minimal | icra07 | extgeom | extgeom-texture (Table 3; SIFT) | extgeom-remission (+ lidar remission) | extgeom-hog (extgeom + gradient histogram) | extgeom-hog-remission (both)", std::string("extgeom"))
       .option("--per-class", "N", "training data per class and classifier (paper: 8000)", std::string("8000"))
@@ -163,6 +163,7 @@ int runTrain(const std::vector<std::string>& raw_args) {
       .flag("--no-full-expert", "never train the full expert (geometry x appearance only)")
       .flag("--paper-ground-split", "the paper's two ground thresholds only (no low band for kerbs and steps)")
       .flag("--splitter-texture", "give the appearance ground/non-ground splitter the texture descriptor too (default: colour and position only)")
+      .option("--supplement-mix", "S", "the domain mix: share of --supplement rows in every class that has --data rows, in an expert that takes a supplement (0 = none; docs/training.md)", std::string("0.15"))
       .flag("--no-vote-tuning", "keep the vote's former segmentation (k 300, 50 px) instead of choosing it on the training frames")
       .option("--threads", "N", "classifiers trained concurrently", std::string("2"))
       .option("--seed", "S", "seed of every random choice (sampling, folds, reservoirs)", std::string("1"));
@@ -194,6 +195,7 @@ int runTrain(const std::vector<std::string>& raw_args) {
   options.full_expert = !p.has("--no-full-expert");
   options.ground.low_band = !p.has("--paper-ground-split");
   options.splitter_texture = p.has("--splitter-texture");
+  options.supplement_mix = p.getDouble("--supplement-mix");
   options.fast.centres = static_cast<int>(p.getInt("--centres"));
   if (options.fast.centres < 0) throw cli::UsageError("--centres must be >= 0");
   options.fast.centre_iterations = static_cast<int>(p.getInt("--centre-iterations"));

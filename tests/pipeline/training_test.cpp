@@ -5,6 +5,7 @@
 #include <algorithm>
 
 #include <cmath>
+#include <map>
 #include <random>
 #include <set>
 #include <string>
@@ -293,6 +294,89 @@ TEST(TrainModel, GeometryTakesSupplementaryRowsOnlyAsRefinements) {
   for (const char* c : {"tarmac", "dirt_path", "wall", "foliage"}) synthetic_scans.add(clusterRows(SampleKind::kScanOnly, id(c), 150, seed++), true);
   const Model s = trainModel(synthetic_scans, o, {});
   EXPECT_EQ(targets(s, ExpertKind::kGeometry, Branch::kGround), (std::set<std::string>{"tarmac", "dirt_path"}));
+}
+
+/// Supplementary rows that differ from the real ones in every appearance column (a domain) and
+/// alone label grass: without the mix, the appearance expert learns "looks synthetic" as grass and
+/// calls synthetic pavement grass; with supplementary pavement mixed into the real pavement it
+/// tells the classes apart in either domain.
+TEST(TrainModel, SupplementaryRowsAreMixedIntoRealClassesSoTheDomainIsNoCue) {
+  auto shifted = [](LabelledRows rows) {
+    for (Eigen::Index i = 0; i < rows.full.rows(); ++i)
+      for (int j = 0; j < feature_col::kFullDims; ++j)
+        if (FeatureSpec::isAppearanceColumn(j)) rows.full(i, j) += 0.5f;
+    return rows;
+  };
+  std::uint32_t seed = 60;
+  TrainingSet set(cs());
+  for (const char* c : {"tarmac", "pavement", "wall", "foliage"}) set.add(clusterRows(SampleKind::kImageOnly, id(c), 400, seed++));
+  for (const char* c : {"grass", "pavement", "tarmac"}) set.add(shifted(clusterRows(SampleKind::kImageOnly, id(c), 400, seed++)), true);
+  const LabelledRows synthetic_pavement = shifted(clusterRows(SampleKind::kImageOnly, id("pavement"), 100, 99));
+  const LabelledRows real_pavement = clusterRows(SampleKind::kImageOnly, id("pavement"), 100, 98);
+  auto shareCalledPavement = [&](const Model& m, const LabelledRows& rows) {
+    const auto p = m.posteriors(rows.full, Evidence::kAppearanceOnly, {});
+    int pavement = 0;
+    for (Eigen::Index i = 0; i < p.rows(); ++i) {
+      // Among the ground leaves only: the splitter's branch is not what this test is about.
+      ClassId best = kIgnored;
+      for (ClassId leaf : cs().groundLeaves())
+        if (best.isIgnored() || p(i, leaf.value) > p(i, best.value)) best = leaf;
+      pavement += best == id("pavement");
+    }
+    return static_cast<double>(pavement) / static_cast<double>(p.rows());
+  };
+  TrainingOptions o;
+  o.per_class = 600;  // more than there are: every row is used
+  o.calib_per_class = 150;
+  o.min_samples = 40;
+  o.seed = 5;
+  o.supplement_mix = 0;
+  const Model unmixed = trainModel(set, o);
+  EXPECT_LT(shareCalledPavement(unmixed, synthetic_pavement), 0.5);
+  o.supplement_mix = 0.25;
+  const Model mixed = trainModel(set, o);
+  EXPECT_GT(shareCalledPavement(mixed, synthetic_pavement), 0.9);
+  EXPECT_GT(shareCalledPavement(mixed, real_pavement), 0.9);
+  for (const auto& e : mixed.contents().experts)
+    if (e.kind == ExpertKind::kAppearance && e.branch == Branch::kGround)
+      for (const auto& c : e.classifiers)
+        if (c.target == id("pavement"))
+          EXPECT_EQ(c.train_positives + c.calib_positives, 400u + 133u) << "a quarter synthetic";
+  o.supplement_mix = 1.0;
+  EXPECT_THROW(trainModel(set, o), Error);
+}
+
+/// Supplementary wall materials under a real `wall` train the material refinement, and feed the
+/// `wall` target itself only up to the mix share: fed to it whole (three synthetic rows to every
+/// real one here), "looks synthetic" would become evidence for `wall` against the foliage.
+TEST(TrainModel, SupplementaryLeavesUnderARealTargetFeedItOnlyUpToTheMix) {
+  std::uint32_t seed = 80;
+  TrainingSet set(cs());
+  for (const char* c : {"tarmac", "grass", "wall", "foliage"}) set.add(clusterRows(SampleKind::kScanOnly, id(c), 200, seed++));
+  for (const char* c : {"brick_wall", "stone_wall", "foliage"}) set.add(clusterRows(SampleKind::kScanOnly, id(c), 300, seed++), true);
+  TrainingOptions o;
+  o.per_class = 1000;  // more than there are: every row is used
+  o.calib_per_class = 250;
+  o.min_samples = 40;
+  auto positives = [&](const Model& m) {
+    std::map<std::string, std::size_t> n;
+    for (const auto& e : m.contents().experts)
+      if (e.kind == ExpertKind::kGeometry && e.branch == Branch::kNonGround)
+        for (const auto& c : e.classifiers)
+          n[(c.refines ? "refines " : "") + cs().info(c.target).name] = c.train_positives + c.calib_positives;
+    return n;
+  };
+  o.supplement_mix = 0;
+  const auto none = positives(trainModel(set, o));
+  EXPECT_EQ(none.at("wall"), 200u) << "the real walls only";
+  EXPECT_EQ(none.at("foliage"), 200u);
+  EXPECT_EQ(none.at("refines brick_wall"), 300u);
+  EXPECT_EQ(none.at("refines stone_wall"), 300u);
+  o.supplement_mix = 0.25;
+  const auto mixed = positives(trainModel(set, o));
+  EXPECT_EQ(mixed.at("wall"), 200u + 67u) << "a quarter synthetic, both materials";
+  EXPECT_EQ(mixed.at("foliage"), 200u + 67u) << "synthetic foliage mixed in as well";
+  EXPECT_EQ(mixed.at("refines brick_wall"), 300u);
 }
 
 TEST(TrainModel, TheSplitterLeavesOutTheTextureDescriptorUnlessAsked) {
