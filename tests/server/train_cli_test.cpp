@@ -54,6 +54,10 @@ TEST(TrainCli, UsageErrorsExitWithTwo) {
   EXPECT_EQ(train(kData + " --feature-set surf --out /tmp/never.smm", &out), 2) << out;
   EXPECT_NE(out.find("extgeom-hog-remission"), std::string::npos) << out;  // the error lists the sets
   EXPECT_EQ(train("--out /tmp/never.smm", &out), 2) << out;                // no --data
+  for (const char* mix : {"1", "-0.1", "nan", "half"}) {
+    EXPECT_EQ(train(kData + " --supplement-mix " + mix + " --out /tmp/never.smm", &out), 2) << mix << ": " << out;
+    EXPECT_NE(out.find("supplement"), std::string::npos) << out;
+  }
   EXPECT_FALSE(std::filesystem::exists("/tmp/never.smm"));
 }
 
