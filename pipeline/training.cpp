@@ -4,9 +4,9 @@
 #include <atomic>
 #include <cassert>
 #include <cmath>
-#include <mutex>
 #include <functional>
 #include <map>
+#include <mutex>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
 #include <random>
@@ -393,7 +393,8 @@ std::string TrainingSet::summary() const {
 
 namespace {
 
-/// Which supplementary rows an expert takes (never labels its regular rows already have).
+/// Which supplementary labels an expert takes whole (labels its regular rows lack); with any of
+/// them it also takes a share of the others (TrainingOptions::supplement_mix).
 enum class SupplementUse {
   kNone,
   /// Only labels under a label its regular rows have (the wall materials under SemanticKITTI's

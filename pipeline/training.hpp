@@ -205,10 +205,12 @@ struct TrainingOptions {
   /// held-out ground / non-ground error rose on CamVid (models/README.md), while the class
   /// experts gain from them.
   bool splitter_texture = false;
-  /// The domain mix: an expert that takes `--supplement` rows for labels its regular rows lack
-  /// (synthetic grass beside real pavement) also takes supplementary rows of the labels its
-  /// regular rows have, up to this share of each such label's rows, so that looking synthetic
-  /// is not evidence for the synthetic-only classes. 0 = the former rule (docs/training.md).
+  /// The domain mix: in an expert that takes `--supplement` rows at all, every target with
+  /// regular rows holds supplementary rows (of its own label or of leaves under it) up to this
+  /// share of its rows, and a target without regular rows all of its own; refinements keep all
+  /// their rows. So looking synthetic is no evidence for the synthetic-only classes (grass in the
+  /// appearance expert) or for walls. 0 = no supplementary rows in a target that has regular
+  /// ones (docs/training.md, "The domain mix").
   double supplement_mix = 0.15;
   /// Classifiers trained concurrently.
   int threads = 2;
