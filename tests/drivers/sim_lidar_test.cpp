@@ -122,7 +122,7 @@ std::pair<double, double> zeroShareAndMean(float reflectivity, float mirror, dou
   return {static_cast<double>(zeros) / n, zeros == n ? 0.0 : sum / (n - zeros)};
 }
 
-/// The intensity law reproduces what SemanticKITTI's HDL-64E reports (docs/synthetic.md): road
+/// The intensity law reproduces what SemanticKITTI's HDL-64E reports (docs/sim.md): road
 /// remission barely depends on the incidence, far grazing road often reports 0, and so does car
 /// paint unless the beam meets it head-on.
 TEST(SimLidar, IntensityFollowsTheMeasuredSensor) {
