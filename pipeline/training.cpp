@@ -448,24 +448,20 @@ ExpertData gatherExpertData(const TrainingSet& data, const ExpertConfig& config,
     if (!nodeInBranch(classes, key.label, config.branch)) return false;
     return config.branch == Branch::kAll || !coversBranch(classes, key.label, config.branch);
   };
-  std::set<ClassId> regular_labels;
-  std::map<ClassId, std::size_t> regular_rows;
+  std::map<ClassId, std::size_t> regular_rows;  // the labels the regular rows have, and how many
   for (const auto& [key, r] : data.reservoirs())
-    if (!key.supplementary && eligible(key) && r.count() > 0) {
-      regular_labels.insert(key.label);
-      regular_rows[key.label] += r.count();
-    }
+    if (!key.supplementary && eligible(key) && r.count() > 0) regular_rows[key.label] += r.count();
 
   auto refinesRegular = [&](ClassId label) {
-    for (ClassId r : regular_labels)
-      if (r != label && classes.covers(r, label)) return true;
+    for (const auto& regular : regular_rows)
+      if (regular.first != label && classes.covers(regular.first, label)) return true;
     return false;
   };
   // Supplementary rows fill labels that no regular row of this expert has.
   auto fills = [&](const TrainingSet::Key& key) {
     if (!eligible(key) || !key.supplementary) return false;
-    if (config.supplement == SupplementUse::kNone || regular_labels.count(key.label)) return false;
-    return config.supplement == SupplementUse::kAny || regular_labels.empty() || refinesRegular(key.label);
+    if (config.supplement == SupplementUse::kNone || regular_rows.count(key.label)) return false;
+    return config.supplement == SupplementUse::kAny || regular_rows.empty() || refinesRegular(key.label);
   };
   bool takes_supplement = false;
   for (const auto& [key, r] : data.reservoirs()) takes_supplement = takes_supplement || (fills(key) && r.count() > 0);
@@ -476,8 +472,9 @@ ExpertData gatherExpertData(const TrainingSet& data, const ExpertConfig& config,
   auto rowsOf = [&](const TrainingSet::Key& key, std::size_t count) -> std::size_t {
     if (!eligible(key)) return 0;
     if (!key.supplementary || fills(key)) return count;
-    if (!takes_supplement || supplement_mix <= 0 || !regular_labels.count(key.label)) return 0;
-    return std::min(count, mixedRows(supplement_mix, regular_rows[key.label]));
+    const auto regular = regular_rows.find(key.label);
+    if (!takes_supplement || supplement_mix <= 0 || regular == regular_rows.end()) return 0;
+    return std::min(count, mixedRows(supplement_mix, regular->second));
   };
 
   ExpertData d;

@@ -85,6 +85,26 @@ std::optional<Slabs> boxSlabs(const Eigen::Vector3d& half, const Eigen::Vector3d
   return s;
 }
 
+/// Local normal of the box face a ray with local direction `d` enters through across `axis`.
+Eigen::Vector3d entryNormal(const Eigen::Vector3d& d, int axis) {
+  Eigen::Vector3d n = Eigen::Vector3d::Zero();
+  n[axis] = d[axis] > 0 ? -1.0 : 1.0;
+  return n;
+}
+
+/// Where a ray (origin o, direction d, both scaled so that the ellipsoid is the unit sphere)
+/// enters and leaves it; t is unchanged by the scaling.
+struct SphereSpan {
+  double t_in, t_out;
+};
+std::optional<SphereSpan> unitSphereSpan(const Eigen::Vector3d& o, const Eigen::Vector3d& d) {
+  const double a = d.squaredNorm(), b = o.dot(d), c = o.squaredNorm() - 1.0;
+  const double disc = b * b - a * c;
+  if (disc < 0.0) return std::nullopt;
+  const double root = std::sqrt(disc);
+  return SphereSpan{(-b - root) / a, (-b + root) / a};
+}
+
 /// Texture coordinates of a box's local point `p` on the face across `axis`.
 Eigen::Vector2d boxUv(const Primitive& box, const Eigen::Vector3d& p, int axis) {
   const double z_world = box.centre.z() + p.z();
@@ -103,8 +123,7 @@ std::optional<Hit> intersectBox(const Primitive& box, const Ray& ray, double t_m
   const int axis = slabs->near_axis;
   Hit hit;
   hit.t = slabs->t_near;
-  Eigen::Vector3d n_local = Eigen::Vector3d::Zero();
-  n_local[axis] = d[axis] > 0 ? -1.0 : 1.0;  // the face the ray enters through
+  const Eigen::Vector3d n_local = entryNormal(d, axis);
   hit.face = 2 * axis + (n_local[axis] > 0 ? 0 : 1);
   hit.normal = box.dirToWorld(n_local);
   hit.uv = boxUv(box, o + hit.t * d, axis);
@@ -115,13 +134,10 @@ std::optional<Hit> intersectEllipsoid(const Primitive& e, const Ray& ray, double
   // Scale the local frame so the ellipsoid becomes the unit sphere; t is unchanged by it.
   const Eigen::Vector3d o = e.toLocal(ray.origin).cwiseQuotient(e.half);
   const Eigen::Vector3d d = e.dirToLocal(ray.dir).cwiseQuotient(e.half);
-  const double a = d.squaredNorm();
-  const double b = o.dot(d);
-  const double c = o.squaredNorm() - 1.0;
-  if (c <= 0.0) return std::nullopt;  // origin inside
-  const double disc = b * b - a * c;
-  if (disc < 0.0) return std::nullopt;
-  const double t = (-b - std::sqrt(disc)) / a;
+  if (o.squaredNorm() <= 1.0) return std::nullopt;  // origin inside
+  const auto span = unitSphereSpan(o, d);
+  if (!span) return std::nullopt;
+  const double t = span->t_in;
   if (t <= t_min || t >= t_max) return std::nullopt;
   Hit hit;
   hit.t = t;
@@ -139,13 +155,10 @@ std::optional<Hit> intersectRoundedBox(const Primitive& rb, const Ray& ray, doub
   if (!slabs) return std::nullopt;
   const double t_near = slabs->t_near, t_far = slabs->t_far;
   const Eigen::Vector3d radii = rb.rounding * rb.half;
-  const Eigen::Vector3d os = o.cwiseQuotient(radii), ds = d.cwiseQuotient(radii);
-  const double qa = ds.squaredNorm(), qb = os.dot(ds), qc = os.squaredNorm() - 1.0;
-  const double disc = qb * qb - qa * qc;
-  if (disc < 0.0) return std::nullopt;
-  const double root = std::sqrt(disc);
-  const double e0 = (-qb - root) / qa, e1 = (-qb + root) / qa;
-  const double t_in = std::max(t_near, e0), t_out = std::min(t_far, e1);
+  const auto sphere = unitSphereSpan(o.cwiseQuotient(radii), d.cwiseQuotient(radii));
+  if (!sphere) return std::nullopt;
+  const double e0 = sphere->t_in;
+  const double t_in = std::max(t_near, e0), t_out = std::min(t_far, sphere->t_out);
   if (t_in > t_out || t_in <= t_min || t_in >= t_max) return std::nullopt;
   Hit hit;
   hit.t = t_in;
@@ -153,8 +166,7 @@ std::optional<Hit> intersectRoundedBox(const Primitive& rb, const Ray& ray, doub
   Eigen::Vector3d n_local;
   int axis = slabs->near_axis;
   if (t_near >= e0) {
-    n_local = Eigen::Vector3d::Zero();
-    n_local[axis] = d[axis] > 0 ? -1.0 : 1.0;
+    n_local = entryNormal(d, axis);
   } else {
     n_local = p.cwiseQuotient(radii.cwiseProduct(radii)).normalized();
     axis = 0;  // the box face whose plane the point is nearest, relative to the half extents
