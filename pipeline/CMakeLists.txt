@@ -37,6 +37,7 @@ target_sources(semmap_pipeline PRIVATE
   plots.cpp
   frame_scoring.cpp
   vote_tuning.cpp
+  pooling_tuning.cpp
 )
 
 # calibration: camera-lidar target calibration and drift check

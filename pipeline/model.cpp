@@ -119,6 +119,7 @@ bool validateExpert(const ClassSet& classes, const Expert& e, std::string* why) 
     return (*why = "scaling size differs from the column count", false);
   if (!e.scaling.isFinite()) return (*why = "scaling is not finite", false);
   if (e.classifiers.empty() || e.classifiers.size() > kMaxClassifiers) return (*why = "classifier count out of range", false);
+  if (!(e.pooling_weight > 0 && e.pooling_weight <= 4)) return (*why = "pooling weight outside (0, 4]", false);  // also NaN
   if (e.exact.functions.empty()) return (*why = "exact bank has no decision functions", false);
   if (!validateBank(e.exact, e, "exact", why) || !validateBank(e.fast, e, "fast", why)) return false;
   if ((e.kind == ExpertKind::kSplitter) != (e.branch == Branch::kAll))
@@ -404,6 +405,7 @@ std::string encodePayload(const ModelContents& m) {
   w.str(m.provenance.semmap_version);
   w.count(m.experts.size());
   for (const auto& e : m.experts) writeExpert(w, e);
+  for (const auto& e : m.experts) w.f32(e.pooling_weight);  // version 4
   return w.bytes();
 }
 
@@ -434,6 +436,8 @@ ModelContents decodePayload(std::string_view payload, const std::string& source,
   m.provenance.semmap_version = r.str("provenance.semmap_version");
   const std::size_t n = r.count("experts", 2, kMaxExperts);
   for (std::size_t i = 0; i < n; ++i) m.experts.push_back(readExpert(r));
+  if (version >= 4)
+    for (auto& e : m.experts) e.pooling_weight = r.f32("expert.pooling_weight");
   if (r.remaining() != 0) r.fail(std::to_string(r.remaining()) + " unexpected bytes after the last expert");
   return m;
 }
@@ -517,6 +521,21 @@ void decisionNormalise(Eigen::MatrixXf& p, const std::vector<int>& group) {
   }
 }
 
+/// Per row and top-level target t of an expert with pooling weight w ≠ 1: (q(t) / π_t)^(w−1),
+/// with q(t) the summed leaf posterior of t and π_t = 1/|top| its training prior. Multiplying a
+/// leaf's likelihood q(ℓ)/prior(ℓ) = (q(t)/π_t) · (share of ℓ within t) by it raises the target's
+/// factor to w and leaves the refinement's share alone: the pool tempers what the expert says
+/// about foliage against vehicle, not how it tells brick from stone. Empty when w = 1.
+Eigen::MatrixXf targetTempering(const ExpertPlan& plan, const Eigen::MatrixXf& q, float weight) {
+  if (weight == 1.0f || plan.top.empty()) return {};
+  Eigen::MatrixXf t = Eigen::MatrixXf::Zero(q.rows(), static_cast<Eigen::Index>(plan.top.size()));
+  for (std::size_t l = 0; l < plan.leaf_top.size(); ++l)
+    if (plan.leaf_top[l] >= 0) t.col(plan.leaf_top[l]) += q.col(static_cast<Eigen::Index>(l));
+  const float prior = 1.0f / static_cast<float>(plan.top.size());
+  // A target with no mass gives its leaves likelihood 0 whatever the factor: keep it finite.
+  return (t.array() / prior).max(1e-30f).pow(weight - 1.0f).matrix();
+}
+
 void normaliseRows(Eigen::MatrixXf& p, const std::vector<std::uint8_t>& allowed) {
   for (Eigen::Index i = 0; i < p.rows(); ++i) {
     const float s = p.row(i).sum();
@@ -577,7 +596,8 @@ Eigen::MatrixXf Model::Impl::branchPosterior(const FeatureMatrix& full, const st
     p = expertLeafPosterior(plans[used[0]], classifierProbabilities(e, expertSamples(e, full, rows), options), n_leaves);
   } else if (used.size() > 1) {
     // Product of likelihoods q_E / prior_E (1 = no evidence for leaves an expert does not
-    // cover), times the mean of the experts' priors.
+    // cover), the expert's top-level decision raised to its pooling weight (targetTempering),
+    // times the mean of the experts' priors.
     Eigen::VectorXf prior_sum = Eigen::VectorXf::Zero(static_cast<Eigen::Index>(n_leaves));
     Eigen::VectorXf prior_n = Eigen::VectorXf::Zero(static_cast<Eigen::Index>(n_leaves));
     p.setOnes();
@@ -586,9 +606,12 @@ Eigen::MatrixXf Model::Impl::branchPosterior(const FeatureMatrix& full, const st
       const ExpertPlan& plan = plans[idx];
       const Eigen::MatrixXf q =
           expertLeafPosterior(plan, classifierProbabilities(e, expertSamples(e, full, rows), options), n_leaves);
+      const Eigen::MatrixXf tempering = targetTempering(plan, q, e.pooling_weight);
       for (std::size_t l = 0; l < n_leaves; ++l) {
         if (plan.prior[l] <= 0) continue;
-        p.col(static_cast<Eigen::Index>(l)).array() *= q.col(static_cast<Eigen::Index>(l)).array() / plan.prior[l];
+        const auto li = static_cast<Eigen::Index>(l);
+        p.col(li).array() *= q.col(li).array() / plan.prior[l];
+        if (tempering.size() > 0) p.col(li).array() *= tempering.col(plan.leaf_top[l]).array();
         prior_sum[static_cast<Eigen::Index>(l)] += plan.prior[l];
         prior_n[static_cast<Eigen::Index>(l)] += 1;
       }

@@ -117,6 +117,12 @@ struct Expert {
   /// classifier, in classifier order. `fast` may be empty (no functions): exact is used.
   RbfBank exact;
   RbfBank fast;
+  /// Exponent of this expert's top-level decision when it is combined with other experts (a
+  /// logarithmic opinion pool, docs/training.md "Combination"): the likelihood of its target t,
+  /// q(t)/π_t, is raised to it; a refinement's shares among t's leaves are not. 1 is the plain
+  /// product of experts; below 1 tempers an expert confident beyond its reliability. Unused
+  /// when the expert speaks alone. In (0, 4]; models of format ≤ 3 carry 1.
+  float pooling_weight = 1.0f;
 };
 
 /// Everything a Model file holds.
@@ -138,8 +144,9 @@ class Model {
   Model(const Model&);
   Model& operator=(const Model&);
 
-  /// 2: GroundSplit::low_height_m; 3: VoteSegmentation. Older versions still read.
-  static constexpr std::uint32_t kFormatVersion = 3;
+  /// 2: GroundSplit::low_height_m; 3: VoteSegmentation; 4: Expert::pooling_weight. Older
+  /// versions still read.
+  static constexpr std::uint32_t kFormatVersion = 4;
 
   /// Builds a model from trained parts. Throws Error(kInvalidArgument, "model", ...) naming the
   /// first inconsistency (the same checks the file reader applies).

@@ -17,6 +17,7 @@
 #include "drivers/source_flags.hpp"
 #include "pipeline/error.hpp"
 #include "pipeline/labeller_options.hpp"
+#include "pipeline/pooling_tuning.hpp"
 #include "pipeline/training.hpp"
 #include "pipeline/vote_tuning.hpp"
 #include "server/cli.hpp"
@@ -118,6 +119,46 @@ VoteSegmentation tuneVote(const std::shared_ptr<const Model>& model, const std::
   return best;
 }
 
+/// Chooses the appearance experts' weight in the product of experts (PoolingTuner) on the
+/// selected frames of `arguments` that have a scan, an image and labels; prints the candidates.
+/// The model comes back unchanged (weights 1) when no frame qualifies.
+Model tunePooling(const std::shared_ptr<const Model>& model, const std::vector<std::string>& arguments,
+                  const OpenOptions& open_options, std::ostream& log) {
+  PoolingTuningOptions options;
+  PoolingTuner tuner(model, LabellerOptions{}, options);
+  for (const auto& argument : arguments) {
+    const DataSelection selection = DataSelection::parse(argument);
+    const auto source = openSource(selection.path, open_options);
+    const SourceInfo info = source->info();
+    const auto frames = selection.frames(source->size());
+    cli::Progress progress("choosing the appearance weight on " + info.format, frames.size());
+    for (std::size_t f : frames) {
+      tuner.add(source->frame(f));
+      progress.tick();
+    }
+    progress.finish();
+  }
+  if (tuner.frames() == 0) {
+    log << "appearance weight: no --pooling-data frame has a scan, an image and labels; keeping 1 (the plain product)\n";
+    return *model;
+  }
+  const std::array<float, 2> best = tuner.best();
+  const std::array<double, 2> points = tuner.points();
+  log << std::fixed << std::setprecision(2) << "appearance weight on " << tuner.frames() << " frames, "
+      << static_cast<std::size_t>(points[0]) << " ground and " << static_cast<std::size_t>(points[1])
+      << " non-ground points (macro-averaged F1 of the point-wise meta classes %; chosen: the nearest 1 within "
+      << 100.0 * options.tolerance << " points of the best):\n  weight   ground  non-ground\n";
+  for (const auto& c : tuner.candidates()) {
+    char line[128];
+    std::snprintf(line, sizeof line, "  %6.2f  %7.2f%s  %7.2f%s\n", static_cast<double>(c.weight), 100.0 * c.macro_f1[0],
+                  c.weight == best[0] ? " <-" : "   ", 100.0 * c.macro_f1[1], c.weight == best[1] ? " <-" : "");
+    log << line;
+  }
+  for (Branch b : {Branch::kGround, Branch::kNonGround})
+    if (!combinesExperts(*model, b)) log << "  (" << toString(b) << ": the model does not combine geometry and appearance there)\n";
+  return withAppearanceWeights(*model, best);
+}
+
 void printReport(const TrainingReport& report, const Model& model, std::ostream& out) {
   const auto& g = report.ground;
   out << std::fixed << std::setprecision(3) << "ground split: height < " << g.split.max_height_m << " m and normal cos > "
@@ -140,6 +181,10 @@ void printReport(const TrainingReport& report, const Model& model, std::ostream&
   out << "vote segmentation: k " << v.k << ", min size " << v.min_size_px << " px";
   if (std::isnan(v.training_accuracy)) out << " (not tuned)\n";
   else out << " (voted meta-class accuracy " << 100.0 * v.training_accuracy << " % on the training frames with images)\n";
+  for (const auto& e : model.contents().experts)
+    if (e.kind == ExpertKind::kAppearance)
+      out << "appearance/" << toString(e.branch) << ": weight " << std::setprecision(2) << e.pooling_weight
+          << " in the product of experts\n" << std::setprecision(3);
   out << "model: " << model.contents().experts.size() << " experts, " << model.numSupportVectors() << " support vectors (exact), "
       << model.numFastCentres() << " reduced-set centres (fast)\n";
 }
@@ -148,6 +193,7 @@ int runTrain(const std::vector<std::string>& raw_args) {
   std::vector<std::string> args = raw_args;
   const std::vector<std::string> data = takeRepeated(args, "--data");
   const std::vector<std::string> supplements = takeRepeated(args, "--supplement");
+  const std::vector<std::string> pooling = takeRepeated(args, "--pooling-data");
 
   cli::ArgParser p("semmap train", "Train a semmap model: Bayes ground split + Platt-calibrated one-vs-all RBF SVMs.");
   p.option("--data", "PATH[@A:B,...]", "labelled dataset, log or sim: URI; repeat for several; @ranges picks frames")
@@ -164,6 +210,7 @@ int runTrain(const std::vector<std::string>& raw_args) {
       .flag("--paper-ground-split", "the paper's two ground thresholds only (no low band for kerbs and steps)")
       .flag("--splitter-texture", "give the appearance ground/non-ground splitter the texture descriptor too (default: colour and position only)")
       .option("--supplement-mix", "S", "the domain mix: share of --supplement rows in every class that has --data rows, in an expert that takes a supplement (0 = none; docs/training.md)", std::string("0.15"))
+      .option("--pooling-data", "PATH[@A:B,...]", "held-out frames with scan, image and labels (not training frames) on which the appearance experts' weight in the product of experts is chosen per branch (docs/training.md); repeatable; without it the weight is 1")
       .flag("--no-vote-tuning", "keep the vote's former segmentation (k 300, 50 px) instead of choosing it on the training frames")
       .option("--threads", "N", "classifiers trained concurrently", std::string("2"))
       .option("--seed", "S", "seed of every random choice (sampling, folds, reservoirs)", std::string("1"));
@@ -172,7 +219,8 @@ int runTrain(const std::vector<std::string>& raw_args) {
       "Example (the shipped model, see models/README.md):\n"
       "  semmap train --data ../shared/data/semantic-kitti@0:2 --data ../shared/data/camvid@0:3,4:7,8:11 \\\n"
       "               --data ../shared/data/kitti-object@0:2 --data ../shared/data/kitti-odometry-seq15 \\\n"
-      "               --supplement 'sim:street?frames=20&seed=11' --feature-set extgeom-hog-remission \\\n"
+      "               --supplement 'sim:street?frames=20&seed=11' --pooling-data 'sim:street?frames=6&seed=5' \\\n"
+      "               --pooling-data 'sim:street?frames=6&seed=6' --feature-set extgeom-hog-remission \\\n"
       "               --out models/default.smm\n"
       "Frames with point labels and images train every expert; scans without images train the geometry\n"
       "expert; labelled images without scans train the appearance expert (pixels are sampled).");
@@ -233,6 +281,10 @@ int runTrain(const std::vector<std::string>& raw_args) {
     bar->set(tp.done);
   }, &report);
   if (bar) bar->finish();
+  if (!pooling.empty()) {
+    // Before the vote tuning: the weights change the posteriors the vote sums.
+    model = tunePooling(std::make_shared<const Model>(std::move(model)), pooling, open_options, std::cerr);
+  }
   if (!p.has("--no-vote-tuning")) {
     // The vote's segmentation, on the --data frames with images (else the supplements').
     auto trained = std::make_shared<const Model>(std::move(model));

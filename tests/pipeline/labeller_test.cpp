@@ -19,6 +19,7 @@
 #include "pipeline/metrics.hpp"
 #include "pipeline/projection.hpp"
 #include "pipeline/training.hpp"
+#include "pipeline/pooling_tuning.hpp"
 #include "pipeline/vote_tuning.hpp"
 #include "tests/common/test_data.hpp"
 
@@ -141,20 +142,30 @@ Frame syntheticFrame(std::uint32_t seed) {
 }
 
 /// A model trained on synthetic frames (seed 1 and 2) through the learning engineer's trainer,
-/// small and quick; built once for the whole suite.
+/// small and quick.
+std::shared_ptr<const Model> trainSynthetic(bool full_expert) {
+  TrainingSet data(classes());
+  const auto extraction = SampleExtractionOptions::fromLabeller(LabellerOptions{}, FeatureSpec{});
+  for (const std::uint32_t seed : {1u, 2u})
+    for (const auto& rows : extractTrainingRows(syntheticFrame(seed), extraction)) data.add(rows);
+  TrainingOptions options;
+  options.per_class = 300;
+  options.calib_per_class = 150;
+  options.min_samples = 50;
+  options.grid = GridPreset::kQuick;
+  options.full_expert = full_expert;
+  return std::make_shared<const Model>(trainModel(data, options));
+}
+
+/// Built once for the whole suite; the frames have image and scan, so it has the full expert.
 std::shared_ptr<const Model> syntheticModel() {
-  static const std::shared_ptr<const Model> model = [] {
-    TrainingSet data(classes());
-    const auto extraction = SampleExtractionOptions::fromLabeller(LabellerOptions{}, FeatureSpec{});
-    for (const std::uint32_t seed : {1u, 2u})
-      for (const auto& rows : extractTrainingRows(syntheticFrame(seed), extraction)) data.add(rows);
-    TrainingOptions options;
-    options.per_class = 300;
-    options.calib_per_class = 150;
-    options.min_samples = 50;
-    options.grid = GridPreset::kQuick;
-    return std::make_shared<const Model>(trainModel(data, options));
-  }();
+  static const std::shared_ptr<const Model> model = trainSynthetic(true);
+  return model;
+}
+
+/// The same without the full expert: geometry × appearance, as with real data.
+std::shared_ptr<const Model> pooledSyntheticModel() {
+  static const std::shared_ptr<const Model> model = trainSynthetic(false);
   return model;
 }
 
@@ -404,6 +415,89 @@ TEST(VoteTuner, ScoresEveryCandidateAndChoosesTheCoarsestWithinTolerance) {
   EXPECT_EQ(lenient.best().k, 3000.0f);
   options.k.clear();
   EXPECT_THROW(VoteTuner(syntheticModel(), LabellerOptions{}, options), Error);
+}
+
+/// Macro F1 of the point-wise meta classes of `model` on `frame`, per truth branch, computed
+/// independently of the tuner.
+std::array<double, 2> pooledMacroF1(const std::shared_ptr<const Model>& model, const Frame& frame) {
+  LabellerOptions o;
+  o.vote = false;
+  o.max_classified_per_segment = 0;
+  const LabelledScan scan = Labeller(model, o).label(frame);
+  std::array<ConfusionTally, 2> tally{ConfusionTally(classes()), ConfusionTally(classes())};
+  for (std::size_t i = 0; i < scan.size(); ++i) {
+    const ClassId truth = frame.point_labels[scan.source_index[i]];
+    if (!truth.isIgnored()) tally[classes().info(truth).is_ground ? 0 : 1].add(truth, scan.class_id[i]);
+  }
+  std::array<double, 2> f1{};
+  for (std::size_t b = 0; b < 2; ++b) {
+    double sum = 0;
+    int n = 0;
+    for (const ClassScore& c : scoreView(tally[b], ClassView::kMeta).scores) {
+      if (c.support <= 0) continue;
+      const double p = std::isnan(c.precision) ? 0 : c.precision;
+      sum += p + c.recall > 0 ? 2 * p * c.recall / (p + c.recall) : 0;
+      ++n;
+    }
+    f1[b] = sum / n;
+  }
+  return f1;
+}
+
+TEST(PoolingTuner, ScoresEveryWeightAndChoosesTheNearestOneWithinTolerance) {
+  const auto model = pooledSyntheticModel();
+  ASSERT_TRUE(combinesExperts(*model, Branch::kNonGround));
+  ASSERT_TRUE(combinesExperts(*model, Branch::kGround));
+  EXPECT_FALSE(combinesExperts(*syntheticModel(), Branch::kNonGround));  // the full expert decides there
+
+  PoolingTuningOptions options;
+  options.weights = {0.25f, 1.0f, 0.5f, 2.0f};  // ordered by the tuner: nearest 1 first
+  options.tolerance = 0.0;
+  PoolingTuner tuner(model, LabellerOptions{}, options);
+  Frame no_image = syntheticFrame(8);
+  no_image.image_bgr = cv::Mat();
+  EXPECT_FALSE(tuner.add(no_image));
+  Frame no_labels = syntheticFrame(8);
+  no_labels.point_labels.clear();
+  EXPECT_FALSE(tuner.add(no_labels));
+  EXPECT_FALSE(tuner.add(labelledImageOnly(9)));  // no scan: nothing to pool
+  EXPECT_EQ(tuner.frames(), 0u);
+  EXPECT_EQ(tuner.best(), (std::array<float, 2>{1.0f, 1.0f}));  // nothing scored: the plain product
+
+  const Frame frame = syntheticFrame(7);
+  ASSERT_TRUE(tuner.add(frame));
+  const auto candidates = tuner.candidates();
+  ASSERT_EQ(candidates.size(), 4u);
+  std::array<double, 2> top{-1, -1};
+  std::array<float, 2> argmax{};
+  for (std::size_t c = 0; c < candidates.size(); ++c) {
+    EXPECT_EQ(candidates[c].weight, (std::array<float, 4>{1.0f, 2.0f, 0.5f, 0.25f}[c]));  // 2 and 0.5 as near: the larger first
+    const auto expected = pooledMacroF1(std::make_shared<const Model>(withAppearanceWeights(*model, {candidates[c].weight, candidates[c].weight})), frame);
+    for (std::size_t b = 0; b < 2; ++b) {
+      EXPECT_NEAR(candidates[c].macro_f1[b], expected[b], 1e-12) << candidates[c].weight << " branch " << b;
+      if (candidates[c].macro_f1[b] > top[b]) top[b] = candidates[c].macro_f1[b], argmax[b] = candidates[c].weight;
+    }
+  }
+  EXPECT_EQ(tuner.best(), argmax);  // no tolerance: the best per branch (the first of equals)
+  EXPECT_GT(tuner.points()[0], 500);
+  EXPECT_GT(tuner.points()[1], 500);
+
+  // Any loss allowed: the plain product stays.
+  options.tolerance = 0.99;
+  PoolingTuner lenient(model, LabellerOptions{}, options);
+  lenient.add(frame);
+  EXPECT_EQ(lenient.best(), (std::array<float, 2>{1.0f, 1.0f}));
+  // A model with the full expert has nothing to pool.
+  options.tolerance = 0.0;
+  PoolingTuner full(syntheticModel(), LabellerOptions{}, options);
+  full.add(frame);
+  EXPECT_EQ(full.best(), (std::array<float, 2>{1.0f, 1.0f}));
+
+  for (const std::vector<float>& bad : {std::vector<float>{}, {0.0f}, {5.0f}, {std::nanf("")}}) {
+    options.weights = bad;
+    EXPECT_THROW(PoolingTuner(model, LabellerOptions{}, options), Error);
+  }
+  EXPECT_THROW(PoolingTuner(nullptr, LabellerOptions{}), Error);
 }
 
 }  // namespace

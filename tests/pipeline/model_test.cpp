@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <random>
 #include <sstream>
@@ -128,6 +129,53 @@ TEST(Model, ExpertsCombineAsAProductOfLikelihoods) {
   // Without appearance only geometry speaks.
   const auto q = m.posteriors(zeros(1), false, {1});
   EXPECT_NEAR(q(0, id("tarmac").value), 1.0 / 3, 1e-5);
+}
+
+/// Geometry: wall 0.6, vehicle 0.4. Appearance: wall 0.2 (refined: brick 0.9, stone 0.1),
+/// vehicle 0.8, with pooling weight `w`.
+Model pooledModel(float w) {
+  ModelContents c;
+  Expert g = constantExpert(ExpertKind::kGeometry, Branch::kNonGround, {0});
+  addConstant(g, id("wall"), 0.6);
+  addConstant(g, id("vehicle"), 0.4);
+  Expert a = constantExpert(ExpertKind::kAppearance, Branch::kNonGround, {6});
+  addConstant(a, id("wall"), 0.2);
+  addConstant(a, id("vehicle"), 0.8);
+  addConstant(a, id("brick_wall"), 0.9, id("wall"));
+  addConstant(a, id("stone_wall"), 0.1, id("wall"));
+  a.pooling_weight = w;
+  c.experts = {g, a};
+  return Model::fromContents(c);
+}
+
+TEST(Model, PoolingWeightTempersAnExpertsTargetsNotItsRefinement) {
+  const auto plain = pooledModel(1.0f).posteriors(zeros(1), true, {0});
+  const auto tempered = pooledModel(0.25f).posteriors(zeros(1), true, {0});
+  Eigen::Index best;
+  plain.row(0).maxCoeff(&best);
+  EXPECT_EQ(best, id("vehicle").value);  // appearance's 0.8 against 0.2 outweighs geometry's 0.6 / 0.4
+  tempered.row(0).maxCoeff(&best);
+  EXPECT_EQ(best, id("brick_wall").value);  // tempered, geometry's wall wins
+  // Likelihoods (prior 1/2 per target, 1/8 per wall leaf): geometry vehicle 0.8, wall leaves 1.2;
+  // appearance's target factor (q(t) / ½)^w — vehicle 1.6^w, wall 0.4^w — times its share of
+  // the wall leaves × 4: brick 1.8, stone 0.2, concrete and rendered 1 each.
+  const double w = 0.25, wall = std::pow(0.4, w);
+  const double vehicle = 0.5 * 0.8 * std::pow(1.6, w);
+  const double brick = 0.125 * 1.2 * wall * 1.8, stone = 0.125 * 1.2 * wall * 0.2, other = 0.125 * 1.2 * wall;
+  const double lift = (brick + stone + 2 * other) / brick;  // decision scaling of the wall group
+  const double total = vehicle + lift * (brick + stone + 2 * other);
+  EXPECT_NEAR(tempered(0, id("vehicle").value), vehicle / total, 1e-5);
+  EXPECT_NEAR(tempered(0, id("brick_wall").value), lift * brick / total, 1e-5);
+  // The refinement's shares are untouched: brick / stone = 0.9 / 0.1 either way.
+  for (const auto* p : {&plain, &tempered})
+    EXPECT_NEAR((*p)(0, id("brick_wall").value) / (*p)(0, id("stone_wall").value), 9.0, 1e-3);
+  // An expert that speaks alone ignores its weight.
+  ModelContents alone = pooledModel(0.25f).contents();
+  alone.experts.erase(alone.experts.begin());
+  ModelContents alone_plain = alone;
+  alone_plain.experts[0].pooling_weight = 1.0f;
+  EXPECT_TRUE(Model::fromContents(alone).posteriors(zeros(1), true, {0}).isApprox(
+      Model::fromContents(alone_plain).posteriors(zeros(1), true, {0})));
 }
 
 TEST(Model, AppearanceOnlyUsesTheSplitter) {
@@ -358,22 +406,25 @@ TEST(ModelFile, HeaderChecks) {
   expectCorrupt(bad, "huge payload size");
 }
 
-/// The same model as an older format wrote it: version 2 has no vote segmentation (12 bytes
-/// after ground.low_height_m), version 1 neither ground.low_height_m (after ground.training_error).
-std::string asVersion(const std::string& v3, std::uint32_t version) {
+/// The same model as an older format wrote it: version 3 has no pooling weights (one f32 per
+/// expert at the end), version 2 no vote segmentation either (12 bytes after
+/// ground.low_height_m), version 1 neither ground.low_height_m (after ground.training_error).
+std::string asVersion(const std::string& current, std::uint32_t version) {
+  const std::size_t n_experts = readBytes(current).contents().experts.size();
   const auto u32At = [&](std::size_t at) {
     std::uint32_t v = 0;
-    for (int i = 0; i < 4; ++i) v |= static_cast<std::uint32_t>(static_cast<unsigned char>(v3[at + static_cast<std::size_t>(i)])) << (8 * i);
+    for (int i = 0; i < 4; ++i) v |= static_cast<std::uint32_t>(static_cast<unsigned char>(current[at + static_cast<std::size_t>(i)])) << (8 * i);
     return v;
   };
   const auto putU32 = [](std::string& b, std::size_t at, std::uint32_t v) {
     for (int i = 0; i < 4; ++i) b[at + static_cast<std::size_t>(i)] = static_cast<char>(v >> (8 * i));
   };
-  std::string payload = v3.substr(model_file::kHeaderSize);
+  std::string payload = current.substr(model_file::kHeaderSize);
+  payload.erase(payload.size() - 4 * n_experts);  // pooling weights
   const std::size_t low_at = 4 + u32At(model_file::kHeaderSize) + 1 + 3 * 4;  // class set, kind, three f32
-  payload.erase(low_at + 4, 12);                 // segmentation k, min size, training accuracy
+  if (version < 3) payload.erase(low_at + 4, 12);  // segmentation k, min size, training accuracy
   if (version < 2) payload.erase(low_at, 4);
-  std::string old = v3.substr(0, model_file::kHeaderSize) + payload;
+  std::string old = current.substr(0, model_file::kHeaderSize) + payload;
   putU32(old, 8, version);
   for (int i = 0; i < 8; ++i) old[12 + static_cast<std::size_t>(i)] = static_cast<char>(static_cast<std::uint64_t>(payload.size()) >> (8 * i));
   putU32(old, 20, crc32(payload));
@@ -420,6 +471,29 @@ TEST(ModelFile, VoteSegmentationRoundTripsAndOlderFilesGetTheFormerDefaults) {
   }
   // An untuned model (NaN accuracy) round-trips too.
   EXPECT_TRUE(std::isnan(readBytes(bytesOf(syntheticModel())).segmentation().training_accuracy));
+}
+
+TEST(ModelFile, PoolingWeightsRoundTripAndOlderFilesGetOne) {
+  ModelContents c = syntheticModel().contents();
+  c.experts[1].pooling_weight = 0.35f;
+  const std::string current = bytesOf(Model::fromContents(c));
+  EXPECT_EQ(readBytes(current).contents().experts[1].pooling_weight, 0.35f);
+  EXPECT_EQ(readBytes(current).contents().experts[0].pooling_weight, 1.0f);
+  for (std::uint32_t version : {1u, 2u, 3u})
+    for (const auto& e : readBytes(asVersion(current, version)).contents().experts) EXPECT_EQ(e.pooling_weight, 1.0f) << version;
+  for (const float bad : {0.0f, -0.5f, 4.5f, std::nanf(""), std::numeric_limits<float>::infinity()}) {
+    ModelContents h = syntheticModel().contents();
+    h.experts[0].pooling_weight = bad;
+    EXPECT_THROW(Model::fromContents(h), Error) << bad;
+    // The same value in a file with a valid checksum: a corrupt-file error, not a model.
+    std::string bytes = bytesOf(syntheticModel());
+    const std::size_t at = bytes.size() - 8;  // expert 0's weight: the last two f32 are the weights
+    std::memcpy(bytes.data() + at, &bad, 4);
+    std::string payload = bytes.substr(model_file::kHeaderSize);
+    const std::uint32_t crc = crc32(payload);
+    for (int i = 0; i < 4; ++i) bytes[20 + static_cast<std::size_t>(i)] = static_cast<char>(crc >> (8 * i));
+    expectCorrupt(bytes, "hostile pooling weight");
+  }
 }
 
 TEST(ModelFile, HostileVoteSegmentationIsRefused) {
