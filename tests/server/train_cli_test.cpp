@@ -1,6 +1,7 @@
 // `semmap train` end to end: a small model from a synthetic street through the real binary, the
 // vote segmentation chosen on its frames (and kept at the former value with --no-vote-tuning),
-// the file read back through the validating reader, and usage errors as exit code 2.
+// the appearance weight chosen on --pooling-data frames, the file read back through the
+// validating reader, and usage errors as exit code 2.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -47,6 +48,32 @@ TEST(TrainCli, ChoosesTheVoteSegmentationOnItsFramesAndWritesAReadableModel) {
   EXPECT_EQ(plain.segmentation().k, VoteSegmentation{}.k);
   EXPECT_TRUE(std::isnan(plain.segmentation().training_accuracy));
   EXPECT_NE(out.find("(not tuned)"), std::string::npos) << out;
+}
+
+TEST(TrainCli, ChoosesTheAppearanceWeightOnPoolingFrames) {
+  const std::string dir = test::tempDir("train-cli-pooling");
+  std::string out;
+  // Without the full expert the model multiplies geometry and appearance, so there is a weight to choose.
+  ASSERT_EQ(train(kData + " --no-full-expert --no-vote-tuning --pooling-data 'sim:street?frames=1&seed=9&width=400&height=150'" +
+                      " --out " + shellQuote(dir + "/m.smm"),
+                  &out),
+            0)
+      << out;
+  EXPECT_NE(out.find("appearance weight on 1 frames"), std::string::npos) << out;
+  const Model m = readModel(dir + "/m.smm");
+  int appearance = 0;
+  for (const auto& e : m.contents().experts) {
+    if (e.kind != ExpertKind::kAppearance) {
+      EXPECT_EQ(e.pooling_weight, 1.0f) << toString(e.kind);
+      continue;
+    }
+    ++appearance;
+    bool in_grid = false;
+    for (float w : {1.0f, 0.7f, 0.5f, 0.35f, 0.25f}) in_grid = in_grid || e.pooling_weight == w;
+    EXPECT_TRUE(in_grid) << e.pooling_weight;
+    EXPECT_NE(out.find(std::string("appearance/") + toString(e.branch) + ": weight"), std::string::npos) << out;
+  }
+  EXPECT_EQ(appearance, 2);
 }
 
 TEST(TrainCli, UsageErrorsExitWithTwo) {
