@@ -6,15 +6,17 @@
 // two feature groups independent given the class and each expert calibrated; a Platt sigmoid
 // fitted where colour separates the classes well is confident beyond its reliability elsewhere
 // (a green car "is" foliage to the appearance expert while geometry sees a car). A logarithmic
-// opinion pool, p ∝ π · (q_G/π_G) · (q_A/π_A)^w, tempers it. PoolingTuner labels frames that
-// have a scan, an image and labels once per candidate w (the appearance experts of both branches
-// take it), scores the point-wise meta classes separately for points whose truth is ground and
-// non-ground (the Bayes split decides a scan point's branch, so the two choices are
-// independent) by their macro-averaged F1 — each class alike, as the paper's tables weigh them,
-// so that the precision of a rare class beside a common one counts — and per branch keeps the
-// candidate nearest 1 — the plain product — among those within `tolerance` of the best. A branch the model does not combine experts in, or without
-// scored points, keeps 1. The frames must not be training frames: an expert is sure of its own
-// training rows. `semmap train --pooling-data` (docs/training.md) runs it.
+// opinion pool tempers it: the appearance expert's target likelihood q_A(t)/π_A(t) is raised to
+// w (Expert::pooling_weight; its refinement's shares within t are not). PoolingTuner labels
+// frames that have a scan, an image and labels once per candidate w (the appearance experts of
+// both branches take it) and scores the point-wise meta classes separately for points whose
+// truth is ground and non-ground (the Bayes split decides a scan point's branch, so the two
+// choices are independent) by their macro-averaged F1 — every class alike, as the paper's tables
+// weigh them, so that a rare class's precision beside a common one counts. Per branch it keeps
+// the candidate nearest 1 (the plain product) among those within `tolerance` of the best; a
+// branch where the model does not combine experts, or without scored points, keeps 1. The frames
+// must not be training frames: an expert is sure of its own training rows. `semmap train
+// --pooling-data` (docs/training.md, "The appearance weight") runs it.
 #include <array>
 #include <cstddef>
 #include <memory>

@@ -119,6 +119,17 @@ VoteSegmentation tuneVote(const std::shared_ptr<const Model>& model, const std::
   return best;
 }
 
+/// True when two selections may share a frame: the same source and overlapping frame ranges
+/// (no ranges = every frame).
+bool overlaps(const DataSelection& a, const DataSelection& b) {
+  if (a.path != b.path) return false;
+  if (a.ranges.empty() || b.ranges.empty()) return true;
+  for (const auto& [a0, a1] : a.ranges)
+    for (const auto& [b0, b1] : b.ranges)
+      if (a0 < b1 && b0 < a1) return true;
+  return false;
+}
+
 /// Chooses the appearance experts' weight in the product of experts (PoolingTuner) on the
 /// selected frames of `arguments` that have a scan, an image and labels; prints the candidates.
 /// The model comes back unchanged (weights 1) when no frame qualifies.
@@ -194,6 +205,8 @@ int runTrain(const std::vector<std::string>& raw_args) {
   const std::vector<std::string> data = takeRepeated(args, "--data");
   const std::vector<std::string> supplements = takeRepeated(args, "--supplement");
   const std::vector<std::string> pooling = takeRepeated(args, "--pooling-data");
+  std::vector<std::string> data_and_supplements = data;
+  data_and_supplements.insert(data_and_supplements.end(), supplements.begin(), supplements.end());
 
   cli::ArgParser p("semmap train", "Train a semmap model: Bayes ground split + Platt-calibrated one-vs-all RBF SVMs.");
   p.option("--data", "PATH[@A:B,...]", "labelled dataset, log or sim: URI; repeat for several; @ranges picks frames")
@@ -281,6 +294,11 @@ int runTrain(const std::vector<std::string>& raw_args) {
     bar->set(tp.done);
   }, &report);
   if (bar) bar->finish();
+  for (const auto& held_out : pooling)
+    for (const auto& trained_on : data_and_supplements)
+      if (overlaps(DataSelection::parse(held_out), DataSelection::parse(trained_on)))
+        std::cerr << "warning: --pooling-data " << held_out << " overlaps the training data " << trained_on
+                  << ": an expert is sure of its own training rows, so the weight chosen there favours it\n";
   if (!pooling.empty()) {
     // Before the vote tuning: the weights change the posteriors the vote sums.
     model = tunePooling(std::make_shared<const Model>(std::move(model)), pooling, open_options, std::cerr);

@@ -60,6 +60,7 @@ TEST(TrainCli, ChoosesTheAppearanceWeightOnPoolingFrames) {
             0)
       << out;
   EXPECT_NE(out.find("appearance weight on 1 frames"), std::string::npos) << out;
+  EXPECT_EQ(out.find("warning"), std::string::npos) << out;  // seed 9 is not a training frame
   const Model m = readModel(dir + "/m.smm");
   int appearance = 0;
   for (const auto& e : m.contents().experts) {
@@ -74,6 +75,14 @@ TEST(TrainCli, ChoosesTheAppearanceWeightOnPoolingFrames) {
     EXPECT_NE(out.find(std::string("appearance/") + toString(e.branch) + ": weight"), std::string::npos) << out;
   }
   EXPECT_EQ(appearance, 2);
+
+  // Frames the model was trained on are no hold-out: the command says so (and still runs).
+  ASSERT_EQ(train(kData + " --no-full-expert --no-vote-tuning --pooling-data 'sim:street?frames=2&seed=5&width=400&height=150@1:2'" +
+                      " --out " + shellQuote(dir + "/overlap.smm"),
+                  &out),
+            0)
+      << out;
+  EXPECT_NE(out.find("warning: --pooling-data"), std::string::npos) << out;
 }
 
 TEST(TrainCli, UsageErrorsExitWithTwo) {
