@@ -1,7 +1,7 @@
 // `semmap train` end to end: a small model from a synthetic street through the real binary, the
 // vote segmentation chosen on its frames (and kept at the former value with --no-vote-tuning),
 // the appearance weight chosen on --pooling-data frames, the file read back through the
-// validating reader, and usage errors as exit code 2.
+// validating reader (and shown by `semmap inspect`), and usage errors as exit code 2.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -9,6 +9,8 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+
+#include <nlohmann/json.hpp>
 
 #include "pipeline/model.hpp"
 #include "tests/common/test_data.hpp"
@@ -83,6 +85,37 @@ TEST(TrainCli, ChoosesTheAppearanceWeightOnPoolingFrames) {
             0)
       << out;
   EXPECT_NE(out.find("warning: --pooling-data"), std::string::npos) << out;
+}
+
+TEST(InspectCli, ShowsWhatAModelFileHolds) {
+  const std::string dir = test::tempDir("inspect-model");
+  std::string out;
+  ASSERT_EQ(train(kData + " --no-vote-tuning --out " + shellQuote(dir + "/m.smm"), &out), 0) << out;
+  const Model m = readModel(dir + "/m.smm");
+  ASSERT_EQ(test::runSemmap("inspect " + shellQuote(dir + "/m.smm") + " --json", &out), 0) << out;
+  const auto j = nlohmann::json::parse(out.substr(out.find('{')));
+  EXPECT_EQ(j["format_version"], Model::kFormatVersion);
+  EXPECT_EQ(j["feature_set"], m.features().name());
+  EXPECT_EQ(j["support_vectors"], m.numSupportVectors());
+  EXPECT_EQ(j["ground_split"]["max_height_m"].get<float>(), m.ground().max_height_m);
+  EXPECT_TRUE(j["vote_segmentation"]["training_accuracy"].is_null());  // --no-vote-tuning
+  ASSERT_EQ(j["experts"].size(), m.contents().experts.size());
+  for (std::size_t i = 0; i < m.contents().experts.size(); ++i) {
+    const Expert& e = m.contents().experts[i];
+    EXPECT_EQ(j["experts"][i]["kind"], toString(e.kind));
+    EXPECT_EQ(j["experts"][i]["classifiers"].size(), e.classifiers.size());
+    EXPECT_EQ(j["experts"][i]["pooling_weight"].get<float>(), e.pooling_weight);
+  }
+  ASSERT_EQ(test::runSemmap("inspect " + shellQuote(dir + "/m.smm"), &out), 0) << out;
+  EXPECT_NE(out.find("semmap model, version " + std::to_string(Model::kFormatVersion)), std::string::npos) << out;
+  EXPECT_NE(out.find("experts:"), std::string::npos) << out;
+
+  // A truncated model is refused by the validating reader, with the file named.
+  std::ifstream in(dir + "/m.smm", std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::ofstream(dir + "/cut.smm", std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+  EXPECT_EQ(test::runSemmap("inspect " + shellQuote(dir + "/cut.smm"), &out), 1) << out;
+  EXPECT_NE(out.find("cut.smm"), std::string::npos) << out;
 }
 
 TEST(TrainCli, UsageErrorsExitWithTwo) {
