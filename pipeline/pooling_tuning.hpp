@@ -31,8 +31,9 @@
 namespace semmap {
 
 struct PoolingTuningOptions {
-  /// Candidate exponents w of the appearance experts' likelihoods, each in (0, 4].
-  std::vector<float> weights = {1.0f, 0.7f, 0.5f, 0.35f, 0.25f};
+  /// Candidate exponents w of the appearance experts' target likelihoods, each in (0, 4]: below
+  /// 1 tempers appearance against geometry, above 1 trusts it more.
+  std::vector<float> weights = {1.0f, 1.4f, 0.7f, 2.0f, 0.5f, 0.35f, 0.25f};
   /// Macro F1 a candidate further from 1 must gain over one nearer 1 to be chosen.
   double tolerance = 0.002;
 

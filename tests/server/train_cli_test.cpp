@@ -72,7 +72,7 @@ TEST(TrainCli, ChoosesTheAppearanceWeightOnPoolingFrames) {
     }
     ++appearance;
     bool in_grid = false;
-    for (float w : {1.0f, 0.7f, 0.5f, 0.35f, 0.25f}) in_grid = in_grid || e.pooling_weight == w;
+    for (float w : {1.0f, 1.4f, 0.7f, 2.0f, 0.5f, 0.35f, 0.25f}) in_grid = in_grid || e.pooling_weight == w;
     EXPECT_TRUE(in_grid) << e.pooling_weight;
     EXPECT_NE(out.find(std::string("appearance/") + toString(e.branch) + ": weight"), std::string::npos) << out;
   }
