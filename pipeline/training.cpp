@@ -599,7 +599,17 @@ bool planTargets(ExpertPlanT& plan, std::size_t expert_index, const TrainingOpti
       notes.push_back(name + ": skipped (needs ground and non-ground image data)");
       return false;
     }
-    const std::vector<TargetRows> sides{splitRows(*ground_root, g, o, rng), splitRows(*ground_root, ng, o, rng)};
+    // A side pools every label of its branch, so one class's budget would under-sample it: each
+    // side takes up to per_class rows per label it holds (the calibration hold-out stays one
+    // class's; session 11: CamVid's held-out ground error 3.24 → 2.83 % voted, models/README.md).
+    auto sideRows = [&](const std::vector<std::uint32_t>& rows, std::mt19937& r) {
+      std::set<ClassId> labels;
+      for (auto i : rows) labels.insert(d.label[i]);
+      TrainingOptions side = o;
+      side.per_class = o.per_class * static_cast<int>(std::max<std::size_t>(1, labels.size()));
+      return splitRows(*ground_root, rows, side, r);
+    };
+    const std::vector<TargetRows> sides{sideRows(g, rng), sideRows(ng, rng)};
     std::vector<Job> two;
     addOneVsAll(expert_index, sides, std::nullopt, classes, two);
     two[0].name = "ground-vs-non-ground";

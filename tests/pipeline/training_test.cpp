@@ -404,6 +404,29 @@ TEST(TrainModel, TheSplitterLeavesOutTheTextureDescriptorUnlessAsked) {
   EXPECT_TRUE(hasDescriptor(columnsOf(trainModel(set, o), ExpertKind::kSplitter, Branch::kAll)));
 }
 
+/// The splitter's sides pool every label of their branch: each takes a class's budget per label.
+TEST(TrainModel, EachSplitterSideTakesAClassBudgetPerLabelItHolds) {
+  TrainingSet set(cs());
+  std::uint32_t seed = 60;
+  for (const char* c : {"tarmac", "pavement", "grass", "wall", "foliage"}) set.add(clusterRows(SampleKind::kImageOnly, id(c), 150, seed++));
+  TrainingOptions o;
+  o.per_class = 60;
+  o.calib_per_class = 30;
+  o.min_samples = 40;
+  TrainingReport report;
+  trainModel(set, o, {}, &report);
+  const TargetClassifier* splitter = nullptr;
+  for (const auto& c : report.classifiers)
+    if (c.expert == ExpertKind::kSplitter) splitter = &c.classifier;
+  ASSERT_NE(splitter, nullptr);
+  EXPECT_EQ(splitter->train_positives, 3u * 60u);  // ground: tarmac, pavement, grass
+  EXPECT_EQ(splitter->train_negatives, 2u * 60u);  // non-ground: wall, foliage (all there is)
+  EXPECT_EQ(splitter->calib_positives, 30u);       // the hold-out stays one class's
+  // The class experts keep one class's budget per target.
+  for (const auto& c : report.classifiers)
+    if (c.expert == ExpertKind::kAppearance) EXPECT_EQ(c.classifier.train_positives, 60u) << c.target;
+}
+
 TEST(TrainModel, RefusesDataWithNothingToLearn) {
   TrainingSet set(cs());
   set.add(clusterRows(SampleKind::kScanOnly, id("tarmac"), 200, 1));
