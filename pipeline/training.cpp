@@ -601,7 +601,8 @@ bool planTargets(ExpertPlanT& plan, std::size_t expert_index, const TrainingOpti
     }
     // A side pools every label of its branch, so one class's budget would under-sample it: each
     // side takes up to per_class rows per label it holds (the calibration hold-out stays one
-    // class's; session 11: CamVid's held-out ground error 3.24 → 2.83 % voted, models/README.md).
+    // class's; session 11: CamVid's held-out ground error 3.27 → 2.73 % voted with the fast
+    // kernel, whose reduced set is fitted at these rows; models/README.md).
     auto sideRows = [&](const std::vector<std::uint32_t>& rows, std::mt19937& r) {
       std::set<ClassId> labels;
       for (auto i : rows) labels.insert(d.label[i]);

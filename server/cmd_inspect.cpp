@@ -12,7 +12,6 @@
 
 #include "drivers/source.hpp"
 #include "drivers/source_flags.hpp"
-#include "pipeline/error.hpp"
 #include "pipeline/model.hpp"
 #include "server/cli.hpp"
 
