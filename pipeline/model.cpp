@@ -38,7 +38,6 @@ const char* toString(Branch branch) {
 
 namespace {
 
-constexpr char kMagic[8] = {'S', 'M', 'M', 'O', 'D', 'E', 'L', '\0'};
 constexpr std::uint32_t kMaxExperts = 64;
 constexpr std::uint32_t kMaxClassifiers = 255;
 constexpr std::uint32_t kMaxStringBytes = 1u << 20;
@@ -735,7 +734,7 @@ Eigen::MatrixXf Model::posteriors(const FeatureMatrix& full, Evidence evidence, 
 void Model::write(std::ostream& out) const {
   const std::string payload = encodePayload(impl_->c);
   ByteWriter header;
-  for (char ch : kMagic) header.u8(static_cast<std::uint8_t>(ch));
+  for (char ch : model_file::kMagic) header.u8(static_cast<std::uint8_t>(ch));
   header.u32(kFormatVersion);
   header.u64(payload.size());
   header.u32(crc32(payload));
@@ -750,9 +749,9 @@ Model Model::read(std::istream& in, const std::string& source_name) {
   if (in.gcount() != static_cast<std::streamsize>(header.size()))
     throw Error(ErrorKind::kCorrupt, source_name, "truncated header (" + std::to_string(in.gcount()) + " of " +
                                                       std::to_string(header.size()) + " bytes)");
-  if (std::memcmp(header.data(), kMagic, sizeof(kMagic)) != 0)
+  if (std::memcmp(header.data(), model_file::kMagic, sizeof(model_file::kMagic)) != 0)
     throw Error(ErrorKind::kCorrupt, source_name, "not a semmap model file (bad magic)");
-  ByteReader h(std::string_view(header).substr(sizeof(kMagic)), source_name);
+  ByteReader h(std::string_view(header).substr(sizeof(model_file::kMagic)), source_name);
   const std::uint32_t version = h.u32("version");
   const std::uint64_t size = h.u64("payload_size");
   const std::uint32_t crc = h.u32("checksum");

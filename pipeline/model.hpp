@@ -191,8 +191,10 @@ class Model {
 
 /// File-format helpers, exposed for tests and tools that inspect model files.
 namespace model_file {
-/// "SMMODEL\0" + u32 version + u64 payload size + u32 CRC32 of the payload.
-inline constexpr std::size_t kHeaderSize = 8 + 4 + 8 + 4;
+/// The file starts with these 8 bytes.
+inline constexpr char kMagic[8] = {'S', 'M', 'M', 'O', 'D', 'E', 'L', '\0'};
+/// kMagic + u32 version + u64 payload size + u32 CRC32 of the payload.
+inline constexpr std::size_t kHeaderSize = sizeof(kMagic) + 4 + 8 + 4;
 /// The reader refuses payloads larger than this (a hostile size must not allocate).
 inline constexpr std::uint64_t kMaxPayloadBytes = 256ull << 20;
 }  // namespace model_file

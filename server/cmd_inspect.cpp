@@ -2,9 +2,11 @@
 // file (.smm) holds.
 #include <Eigen/Core>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <iostream>
 #include <limits>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
@@ -123,19 +125,16 @@ void printText(const SourceInfo& info, const std::optional<PoseExtent>& extent) 
 
 // ---- model files -------------------------------------------------------------------------------
 
-/// True when the file starts with the model magic (whatever its name).
-bool isModelFile(const std::string& path) {
+/// The format version of a model file (one that starts with the model magic, whatever its
+/// name); nullopt for any other file.
+std::optional<std::uint32_t> modelFileVersion(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
-  char magic[8] = {};
-  return in.read(magic, sizeof magic) && std::string(magic, sizeof magic) == std::string("SMMODEL\0", 8);
-}
-
-std::uint32_t modelFormatVersion(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  unsigned char b[12] = {};
-  in.read(reinterpret_cast<char*>(b), sizeof b);
-  return static_cast<std::uint32_t>(b[8]) | static_cast<std::uint32_t>(b[9]) << 8 | static_cast<std::uint32_t>(b[10]) << 16 |
-         static_cast<std::uint32_t>(b[11]) << 24;
+  unsigned char b[sizeof(model_file::kMagic) + 4] = {};
+  if (!in.read(reinterpret_cast<char*>(b), sizeof b) || std::memcmp(b, model_file::kMagic, sizeof(model_file::kMagic)) != 0)
+    return std::nullopt;
+  const unsigned char* v = b + sizeof(model_file::kMagic);
+  return static_cast<std::uint32_t>(v[0]) | static_cast<std::uint32_t>(v[1]) << 8 | static_cast<std::uint32_t>(v[2]) << 16 |
+         static_cast<std::uint32_t>(v[3]) << 24;
 }
 
 /// The model's contents as documented in docs/training.md ("The model file").
@@ -240,10 +239,10 @@ int runInspect(const std::vector<std::string>& args) {
                 "  semmap inspect models/default.smm");
   if (!parser.parse(args)) return 0;
   const std::string path = parser.get("PATH");
-  if (isModelFile(path)) {
+  if (const auto version = modelFileVersion(path)) {
     std::ifstream in(path, std::ios::binary);
     const Model model = Model::read(in, path);  // the validating reader: a corrupt file is an error
-    const nlohmann::json j = modelJson(model, modelFormatVersion(path));
+    const nlohmann::json j = modelJson(model, *version);
     if (parser.has("--json"))
       std::cout << j.dump(2) << "\n";
     else

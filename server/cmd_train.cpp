@@ -5,6 +5,7 @@
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <cmath>
 #include <iomanip>
 #include <iostream>
@@ -80,6 +81,26 @@ void addSource(const std::string& argument, bool supplementary, const OpenOption
   progress.finish();
 }
 
+/// Calls `visit(frame, index)` for each selected frame of every argument whose source `wanted`
+/// accepts, with a progress bar "<doing> on <format>".
+void forEachSelectedFrame(const std::vector<std::string>& arguments, const OpenOptions& open_options, const std::string& doing,
+                          const std::function<bool(const SourceInfo&)>& wanted,
+                          const std::function<void(const Frame&, std::size_t)>& visit) {
+  for (const auto& argument : arguments) {
+    const DataSelection selection = DataSelection::parse(argument);
+    const auto source = openSource(selection.path, open_options);
+    const SourceInfo info = source->info();
+    if (!wanted(info)) continue;
+    const auto frames = selection.frames(source->size());
+    cli::Progress progress(doing + " on " + info.format, frames.size());
+    for (std::size_t f : frames) {
+      visit(source->frame(f), f);
+      progress.tick();
+    }
+    progress.finish();
+  }
+}
+
 /// Chooses the segment vote's image segmentation (VoteTuner) on the selected frames of
 /// `arguments` that have images and labels; prints the grid. Untuned (the former defaults) when
 /// none has both.
@@ -88,19 +109,10 @@ VoteSegmentation tuneVote(const std::shared_ptr<const Model>& model, const std::
   VoteTuningOptions options;
   options.seed = seed;
   VoteTuner tuner(model, LabellerOptions{}, options);
-  for (const auto& argument : arguments) {
-    const DataSelection selection = DataSelection::parse(argument);
-    const auto source = openSource(selection.path, open_options);
-    const SourceInfo info = source->info();
-    if (!info.has_images || !(info.has_point_labels || info.has_pixel_labels)) continue;
-    const auto frames = selection.frames(source->size());
-    cli::Progress progress("choosing the vote segmentation on " + info.format, frames.size());
-    for (std::size_t f : frames) {
-      tuner.add(source->frame(f), f);
-      progress.tick();
-    }
-    progress.finish();
-  }
+  forEachSelectedFrame(
+      arguments, open_options, "choosing the vote segmentation",
+      [](const SourceInfo& info) { return info.has_images && (info.has_point_labels || info.has_pixel_labels); },
+      [&](const Frame& frame, std::size_t f) { tuner.add(frame, f); });
   const VoteSegmentation best = tuner.best();
   if (tuner.frames() == 0) {
     log << "vote segmentation: no training frame has an image and labels; keeping k " << best.k << ", min size "
@@ -137,18 +149,10 @@ Model tunePooling(const std::shared_ptr<const Model>& model, const std::vector<s
                   const OpenOptions& open_options, std::ostream& log) {
   PoolingTuningOptions options;
   PoolingTuner tuner(model, LabellerOptions{}, options);
-  for (const auto& argument : arguments) {
-    const DataSelection selection = DataSelection::parse(argument);
-    const auto source = openSource(selection.path, open_options);
-    const SourceInfo info = source->info();
-    const auto frames = selection.frames(source->size());
-    cli::Progress progress("choosing the appearance weight on " + info.format, frames.size());
-    for (std::size_t f : frames) {
-      tuner.add(source->frame(f));
-      progress.tick();
-    }
-    progress.finish();
-  }
+  forEachSelectedFrame(
+      arguments, open_options, "choosing the appearance weight",
+      [](const SourceInfo& info) { return info.has_scans && info.has_images && (info.has_point_labels || info.has_pixel_labels); },
+      [&](const Frame& frame, std::size_t) { tuner.add(frame); });
   if (tuner.frames() == 0) {
     log << "appearance weight: no --pooling-data frame has a scan, an image and labels; keeping 1 (the plain product)\n";
     return *model;
