@@ -295,7 +295,10 @@ void Evaluation::addFrame(const std::vector<ClassId>& truth, const Eigen::Matrix
     voted_.add(t, voted[i]);
     ground_total_ += 1;
     ground_wrong_ += classes_.info(t).is_ground != classes_.info(pointwise).is_ground;
-    voted_ground_wrong_ += classes_.info(t).is_ground != classes_.info(voted[i]).is_ground;
+    const bool truth_ground = classes_.info(t).is_ground, voted_ground = classes_.info(voted[i]).is_ground;
+    voted_ground_wrong_ += truth_ground != voted_ground;
+    voted_ground_as_non_ground_ += truth_ground && !voted_ground;
+    voted_non_ground_as_ground_ += !truth_ground && voted_ground;
     // Reservoir of scored points for the ROC curves.
     ++roc_seen_;
     std::size_t slot = roc_truth_.size();
@@ -333,6 +336,8 @@ EvaluationReport Evaluation::report() const {
   if (ground_total_ > 0) {
     r.ground_error = ground_wrong_ / ground_total_;
     r.voted_ground_error = voted_ground_wrong_ / ground_total_;
+    r.voted_ground_as_non_ground = voted_ground_as_non_ground_ / ground_total_;
+    r.voted_non_ground_as_ground = voted_non_ground_as_ground_ / ground_total_;
   }
   r.pointwise_leaves = scoreView(pointwise_, ClassView::kLeaves);
   r.voted_leaves = scoreView(voted_, ClassView::kLeaves);

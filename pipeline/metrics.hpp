@@ -111,6 +111,11 @@ struct EvaluationReport {
   /// The same for the voted labels (what the map stores): a segment's vote can move points
   /// across the ground / non-ground boundary.
   double voted_ground_error = std::numeric_limits<double>::quiet_NaN();
+  /// voted_ground_error in its two directions, each / all scored points (they sum to it):
+  /// ground truth labelled non-ground, and non-ground truth labelled ground (Sec. 7.1's FN and
+  /// FP with ground as the positive class).
+  double voted_ground_as_non_ground = std::numeric_limits<double>::quiet_NaN();
+  double voted_non_ground_as_ground = std::numeric_limits<double>::quiet_NaN();
   ViewReport pointwise_leaves, voted_leaves, pointwise_meta, voted_meta;
   /// One curve per leaf with positives and negatives, then per coarse truth node present
   /// (its score is the summed posterior of its leaves).
@@ -138,6 +143,7 @@ class Evaluation {
   ConfusionTally pointwise_, voted_;
   std::size_t frames_ = 0;
   double ground_wrong_ = 0, voted_ground_wrong_ = 0, ground_total_ = 0;
+  double voted_ground_as_non_ground_ = 0, voted_non_ground_as_ground_ = 0;
   // ROC reservoir: truth and posterior rows.
   std::vector<ClassId> roc_truth_;
   std::vector<float> roc_posterior_;

@@ -55,6 +55,8 @@ nlohmann::json reportJson(const EvaluationReport& r, const std::string& source, 
   j["points"] = r.points;
   j["ground_error"] = number(r.ground_error);
   j["voted_ground_error"] = number(r.voted_ground_error);
+  j["voted_ground_as_non_ground"] = number(r.voted_ground_as_non_ground);
+  j["voted_non_ground_as_ground"] = number(r.voted_non_ground_as_ground);
   j["classes"] = scoresJson(r.voted_leaves);
   j["pointwise"] = scoresJson(r.pointwise_leaves);
   j["meta"] = scoresJson(r.voted_meta);
@@ -105,6 +107,8 @@ void printMatrix(const Eigen::MatrixXd& m, const ViewReport& view, const std::st
 void printReport(const EvaluationReport& r, std::ostream& out) {
   out << "frames " << r.frames << ", scored points " << static_cast<std::size_t>(r.points) << "\n";
   out << "ground / non-ground misclassification: " << pct(r.ground_error) << " % point-wise, " << pct(r.voted_ground_error) << " % voted\n";
+  out << "  voted: ground called non-ground " << pct(r.voted_ground_as_non_ground) << " %, non-ground called ground "
+      << pct(r.voted_non_ground_as_ground) << " % (of all scored points)\n";
   printScores(r.pointwise_leaves, r.voted_leaves, "original classes (Table 6)", out);
   printScores(r.pointwise_meta, r.voted_meta, "meta classes (Table 7)", out);
   printMatrix(r.voted_leaves.byRows(), r.voted_leaves, "voted confusion, rows normalised = precision (Fig. 12 left)", out);

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 
 #include "pipeline/error.hpp"
@@ -151,6 +152,26 @@ TEST(Metrics, EvaluationAccumulatesFrames) {
   EXPECT_DOUBLE_EQ(r.timing[0].max_ms, 30);
   EXPECT_EQ(r.timing.back().stage, "total");
   EXPECT_THROW(e.addFrame(truth, p.topRows(2), voted, t1), Error);
+}
+
+TEST(Metrics, VotedGroundErrorSplitsIntoItsTwoDirections) {
+  Evaluation e(cs());
+  const auto k = static_cast<Eigen::Index>(cs().numLeaves());
+  // Point-wise all right; the vote moves two ground points to non-ground and one non-ground point
+  // to ground, and swaps a ground point within its branch (no branch mistake).
+  const std::vector<ClassId> truth{id("tarmac"), id("pavement"), id("grass"), id("tarmac"), id("vehicle"), id("foliage"),
+                                   id("wall"), id("tarmac")};
+  const std::vector<ClassId> voted{id("vehicle"), id("brick_wall"), id("grass"), id("pavement"), id("tarmac"), id("foliage"),
+                                   id("stone_wall"), id("tarmac")};
+  Eigen::MatrixXf p = Eigen::MatrixXf::Zero(static_cast<Eigen::Index>(truth.size()), k);
+  for (std::size_t i = 0; i < truth.size(); ++i) p(static_cast<Eigen::Index>(i), cs().info(truth[i]).is_leaf ? truth[i].value : id("stone_wall").value) = 1;
+  e.addFrame(truth, p, voted, StageTimings{});
+  const EvaluationReport r = e.report();
+  EXPECT_DOUBLE_EQ(r.ground_error, 0.0);
+  EXPECT_DOUBLE_EQ(r.voted_ground_error, 3.0 / 8);
+  EXPECT_DOUBLE_EQ(r.voted_ground_as_non_ground, 2.0 / 8);
+  EXPECT_DOUBLE_EQ(r.voted_non_ground_as_ground, 1.0 / 8);
+  EXPECT_TRUE(std::isnan(Evaluation(cs()).report().voted_non_ground_as_ground));  // nothing scored
 }
 
 }  // namespace
