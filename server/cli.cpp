@@ -235,4 +235,23 @@ void Progress::draw() {
   }
 }
 
+std::vector<std::string> takeRepeated(std::vector<std::string>& args, const std::string& name) {
+  std::vector<std::string> values, rest;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    if (args[i] == name && i + 1 < args.size()) {
+      values.push_back(args[++i]);
+    } else if (args[i].rfind(name + "=", 0) == 0) {
+      values.push_back(args[i].substr(name.size() + 1));
+    } else {
+      rest.push_back(args[i]);
+    }
+  }
+  if (!values.empty()) {
+    rest.push_back(name);
+    rest.push_back(values.back());
+  }
+  args = std::move(rest);
+  return values;
+}
+
 }  // namespace semmap::cli

@@ -74,6 +74,11 @@ class ArgParser {
   const Spec* findSpec(const std::string& name) const;
 };
 
+/// Takes every `name VALUE` / `name=VALUE` out of `args` and returns the values in order.
+/// ArgParser keeps the last value of a repeated option, so repeatable options are taken out
+/// first; the last one is put back for the parser's checks and --help.
+std::vector<std::string> takeRepeated(std::vector<std::string>& args, const std::string& name);
+
 /// Progress on stderr for long work: a bar redrawn in place on a terminal, a line every 10 %
 /// otherwise (logs, CI). Thread-compatible (one owner).
 class Progress {

@@ -158,9 +158,12 @@ void writeOutputs(const std::filesystem::path& dir, const EvaluationReport& r, c
   if (!csv || !timing) throw Error(ErrorKind::kIo, dir.string(), "cannot write the CSV files");
 }
 
-int runEval(const std::vector<std::string>& args) {
+int runEval(const std::vector<std::string>& raw_args) {
+  std::vector<std::string> args = raw_args;
+  const std::vector<std::string> also = cli::takeRepeated(args, "--also");
   cli::ArgParser p("semmap eval", "Evaluate a model on labelled data: the paper's Tables 5-8 and Figs. 11, 12, 14.");
   p.positional("PATH", "labelled dataset, log or sim: URI; PATH@A:B,C:D evaluates only those frames (0-based, half-open)")
+      .option("--also", "PATH[@A:B,...]", "another labelled source scored into the same report (pooled: every point counts once); repeatable")
       .option("--model", "FILE", "model file (.smm)", std::string("models/default.smm"))
       .flag("--json", "print one JSON object instead of tables (docs/eval.md)")
       .option("--out", "DIR", "also write confusion PNGs, roc.csv/png, timing.csv and report.json here")
@@ -203,14 +206,21 @@ int runEval(const std::vector<std::string>& args) {
   pixels.boundary_margin_px = 0;  // score every labelled pixel on the grid, boundaries included
   pixels.max_per_label = 1 << 30;
 
-  const DataSelection selection = DataSelection::parse(p.get("PATH"));
-  const auto source = openSource(selection.path, sourceOptionsFromFlags(p));
-  const auto frames = selection.frames(source->size());
+  std::vector<std::string> paths{p.get("PATH")};
+  paths.insert(paths.end(), also.begin(), also.end());
+  // Every source opens before any is scored: a wrong path fails at once, not after minutes.
+  std::vector<std::pair<std::unique_ptr<FrameSource>, std::vector<std::size_t>>> sources;
+  for (const auto& path : paths) {
+    const DataSelection selection = DataSelection::parse(path);
+    auto source = openSource(selection.path, sourceOptionsFromFlags(p));
+    auto frames = selection.frames(source->size());
+    sources.emplace_back(std::move(source), std::move(frames));
+  }
   EvaluationOptions eval_options;
   eval_options.seed = seed;
   Evaluation evaluation(model->classes(), eval_options);
   std::size_t skipped = 0;
-  {
+  for (auto& [source, frames] : sources) {
     cli::Progress progress("evaluating " + source->info().format, frames.size());
     for (std::size_t f : frames) {
       const Frame frame = source->frame(f);
@@ -231,13 +241,18 @@ int runEval(const std::vector<std::string>& args) {
     progress.finish();
   }
   const EvaluationReport report = evaluation.report();
-  nlohmann::json j = reportJson(report, p.get("PATH"), model_path, skipped);
+  std::string described = paths.front();
+  for (std::size_t i = 1; i < paths.size(); ++i) described += " + " + paths[i];
+  nlohmann::json j = reportJson(report, described, model_path, skipped);
+  j["sources"] = paths;
   j["feature_set"] = model->features().name();
   j["vote_segmentation"] = {{"k", labeller.options().segmentation.k}, {"min_size_px", labeller.options().segmentation.min_size_px}};
   if (p.has("--json")) {
     std::cout << j.dump(2) << "\n";
   } else {
-    std::cout << "model " << model_path << " on " << p.get("PATH") << " (" << source->info().format << ", kernel " << kernel << ")\n"
+    std::string formats;
+    for (const auto& src : sources) formats += (formats.empty() ? "" : ", ") + src.first->info().format;
+    std::cout << "model " << model_path << " on " << described << " (" << formats << ", kernel " << kernel << ")\n"
               << "feature set " << model->features().name() << ", vote segmentation k " << labeller.options().segmentation.k
               << ", min size " << labeller.options().segmentation.min_size_px << " px"
               << (options.segmentation_from_model ? " (the model's)" : " (--segment-k/--segment-min)") << "\n";

@@ -27,26 +27,7 @@
 namespace semmap {
 namespace {
 
-/// ArgParser keeps the last value of a repeated option; --data and --supplement repeat, so they
-/// are taken out of the arguments first (the last one stays in for the parser's checks).
-std::vector<std::string> takeRepeated(std::vector<std::string>& args, const std::string& name) {
-  std::vector<std::string> values, rest;
-  for (std::size_t i = 0; i < args.size(); ++i) {
-    if (args[i] == name && i + 1 < args.size()) {
-      values.push_back(args[++i]);
-    } else if (args[i].rfind(name + "=", 0) == 0) {
-      values.push_back(args[i].substr(name.size() + 1));
-    } else {
-      rest.push_back(args[i]);
-    }
-  }
-  if (!values.empty()) {
-    rest.push_back(name);
-    rest.push_back(values.back());
-  }
-  args = std::move(rest);
-  return values;
-}
+using cli::takeRepeated;
 
 std::string utcNow() {
   const std::time_t t = std::chrono::system_clock::to_time_t(std::chrono::system_clock::now());

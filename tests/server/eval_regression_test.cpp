@@ -96,6 +96,30 @@ TEST(EvalRegression, SyntheticLogMatchesBaseline) {
   EXPECT_TRUE(report.is_object() && report.contains("timing_ms"));
 }
 
+TEST(EvalRegression, AlsoPoolsSourcesIntoOneReport) {
+  const std::string a = "sim:street?frames=1&seed=3", b = "sim:street?frames=1&seed=4";
+  const nlohmann::json ja = evalJson(a, "eval-also-a"), jb = evalJson(b, "eval-also-b");
+  const nlohmann::json pooled = evalJson(a, "eval-also-ab", " --also " + shellQuote(b));
+  ASSERT_TRUE(ja.is_object() && jb.is_object() && pooled.is_object());
+  EXPECT_EQ(pooled.at("frames").get<int>(), ja.at("frames").get<int>() + jb.at("frames").get<int>());
+  EXPECT_DOUBLE_EQ(pooled.at("points").get<double>(), ja.at("points").get<double>() + jb.at("points").get<double>());
+  EXPECT_EQ(pooled.at("sources"), nlohmann::json({a, b}));
+  // Every class's support and predicted count add up, and so do the ground errors' counts.
+  for (const auto& [name, c] : pooled.at("classes").items()) {
+    auto count = [&](const nlohmann::json& j, const char* what) {
+      return j.at("classes").contains(name) ? j.at("classes").at(name).at(what).get<double>() : 0.0;
+    };
+    EXPECT_DOUBLE_EQ(c.at("support").get<double>(), count(ja, "support") + count(jb, "support")) << name;
+    EXPECT_DOUBLE_EQ(c.at("predicted").get<double>(), count(ja, "predicted") + count(jb, "predicted")) << name;
+  }
+  const double wrong = ja.at("voted_ground_error").get<double>() * ja.at("points").get<double>() +
+                       jb.at("voted_ground_error").get<double>() * jb.at("points").get<double>();
+  EXPECT_NEAR(pooled.at("voted_ground_error").get<double>() * pooled.at("points").get<double>(), wrong, 1e-6);
+  // A source that does not open fails the run before anything is scored.
+  const std::string dir = test::tempDir("eval-also-bad");
+  EXPECT_NE(run(shellQuote(semmapBinary()) + " eval " + shellQuote(a) + " --also " + shellQuote(dir + "/missing") + " --json", dir + "/out"), 0);
+}
+
 TEST(EvalRegression, RealHeldOutFramesMatchBaseline) {
   SEMMAP_SHARED_OR_SKIP(shared, "");
   for (const char* name : {"eval_semantic_kitti_holdout.json", "eval_camvid_holdout.json"}) {
