@@ -1,5 +1,5 @@
 // Accuracy regression of the shipped model: `semmap eval --json` on (1) a semmap log recorded at
-// test time from a fixed synthetic street seed and (2) real frames held out of training
+// test time from a fixed synthetic street seed, (1b) four other synthetic seeds pooled, and (2) real frames held out of training
 // (SemanticKITTI 00/000002, CamVid holdouts; skipped without ../shared), compared with baselines
 // committed in tests/data/baselines/. A class's precision or recall dropping by more than the
 // baseline's stated tolerance fails; improvements pass (and are printed, so the baseline can be
@@ -94,6 +94,17 @@ TEST(EvalRegression, SyntheticLogMatchesBaseline) {
   }
   const nlohmann::json report = readJson(figures + "/report.json");
   EXPECT_TRUE(report.is_object() && report.contains("timing_ms"));
+}
+
+TEST(EvalRegression, FreshSyntheticSeedsPooledMatchBaseline) {
+  // Generalisation, not one scene: four seeds no session chose anything on, in one report.
+  const nlohmann::json base = readJson(test::fixture("baselines/eval_sim_fresh_seeds.json"));
+  ASSERT_TRUE(base.is_object());
+  const auto& sources = base.at("regression").at("sources");
+  ASSERT_GE(sources.size(), 2u);
+  std::string also;
+  for (std::size_t i = 1; i < sources.size(); ++i) also += " --also " + shellQuote(sources[i].get<std::string>());
+  compareWithBaseline(evalJson(sources[0].get<std::string>(), "eval-regression-fresh", also), base, "fresh synthetic seeds");
 }
 
 TEST(EvalRegression, AlsoPoolsSourcesIntoOneReport) {
