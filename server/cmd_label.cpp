@@ -124,9 +124,15 @@ void writeOverlay(const fs::path& path, const Frame& frame, const LabelledScan& 
   if (!written) throw Error(ErrorKind::kIo, path.string(), "cannot write image");
 }
 
-LabellerOptions labellerOptions(const cli::ArgParser& p) {
+LabellerOptions labellerOptions(const cli::ArgParser& p, const Model& model) {
   LabellerOptions o = p.has("--exact") ? LabellerOptions::paperExact() : LabellerOptions{};
   if (p.has("--no-vote")) o.vote = false;
+  if (p.has("--segment-k") || p.has("--segment-min")) {
+    o.segmentation_from_model = false;
+    o.segmentation.k = p.has("--segment-k") ? p.getDouble("--segment-k") : model.segmentation().k;
+    o.segmentation.min_size_px =
+        static_cast<int>(p.has("--segment-min") ? p.getInt("--segment-min") : model.segmentation().min_size_px);
+  }
   if (p.has("--per-segment")) {
     const long long k = p.getInt("--per-segment");
     if (k < 0 || k > 1'000'000) throw cli::UsageError("--per-segment must be in [0, 1000000]");
@@ -135,6 +141,7 @@ LabellerOptions labellerOptions(const cli::ArgParser& p) {
   const long long threads = p.getInt("--threads");
   if (threads < 1 || threads > 2) throw cli::UsageError("--threads must be 1 or 2");
   o.threads = static_cast<int>(threads);
+  if (std::string why; !o.isValid(&why)) throw cli::UsageError(why);
   return o;
 }
 
@@ -168,6 +175,8 @@ int runLabel(const std::vector<std::string>& args) {
       .flag("--exact", "the paper's method: every point classified with the exact kernel (slow)")
       .flag("--no-vote", "point-wise labels, no vote over image segments")
       .option("--per-segment", "K", "classify at most K points per image segment, 0 = all (default 12)")
+      .option("--segment-k", "K", "FH k of the vote's image segmentation (default: the model's, chosen in training)")
+      .option("--segment-min", "PX", "smallest segment of the vote's segmentation [px at half scale] (default: the model's; 20 labels offline data better and costs ~40 % more time, models/README.md)")
       .option("--threads", "N", "1 or 2 worker threads", "2")
       .option("--dot", "PX", "dot radius in the overlay", "1");
   addSourceFlags(parser);
@@ -179,10 +188,9 @@ int runLabel(const std::vector<std::string>& args) {
   if (!parser.parse(args)) return 0;
   const long long dot = parser.getInt("--dot");
   if (dot < 0 || dot > 20) throw cli::UsageError("--dot must be in 0..20");
-  const LabellerOptions options = labellerOptions(parser);
   const fs::path out_dir = parser.get("--out");
-
   const auto model = loadModel(parser.get("--model"));
+  const LabellerOptions options = labellerOptions(parser, *model);
   const Labeller labeller(model, options);
   const auto source = openSource(parser.get("PATH"), sourceOptionsFromFlags(parser));
   const std::vector<std::size_t> frames = selectFrames(parser, source->size());

@@ -8,6 +8,7 @@ add_dependencies(semmap_server_tests semmap)
 target_sources(semmap_server_tests PRIVATE
   eval_regression_test.cpp
   train_cli_test.cpp
+  label_cli_test.cpp
   calibrate_cli_test.cpp
 )
 target_link_libraries(semmap_server_tests PRIVATE nlohmann_json::nlohmann_json)
