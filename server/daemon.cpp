@@ -156,6 +156,8 @@ void readIngest(Section s, IngestConfig& c) {
   s.readNumber("status_history", c.status_history, 1, 10'000'000);
   s.readBool("loop_source", c.loop_source);
   s.readBool("ray_cast_free_space", c.integrate.ray_cast_free_space);
+  s.readNumber("segment_k", c.segment_k, 0.0, 1e6);
+  s.readNumber("segment_min_px", c.segment_min_px, 0, 100000);
   s.readNumber("max_range_m", c.integrate.max_range_m, 1.0, 1000.0);
   s.readNumber("min_range_m", c.integrate.min_range_m, 0.0, 100.0);
   s.rejectUnknown();
@@ -391,8 +393,7 @@ class Ingest final : public api::FrameSink {
         log_(log),
         queue_(config.queue_capacity),
         labelled_(std::max<std::size_t>(2, config.queue_capacity)) {
-    LabellerOptions options;
-    options.threads = config.labeller_threads;
+    const LabellerOptions options = ingestLabellerOptions(config, *model);
     labeller_ = std::make_unique<Labeller>(std::move(model), options);
     metrics_.setQueueCapacity(config.queue_capacity);
   }
@@ -984,6 +985,17 @@ int runDaemonCommand(const std::vector<std::string>& args, const std::string& pr
   finished = true;
   signal_thread.join();
   return code;
+}
+
+LabellerOptions ingestLabellerOptions(const IngestConfig& config, const Model& model) {
+  LabellerOptions options;
+  options.threads = config.labeller_threads;
+  if (config.segment_k > 0 || config.segment_min_px > 0) {
+    options.segmentation_from_model = false;
+    options.segmentation.k = config.segment_k > 0 ? config.segment_k : model.segmentation().k;
+    options.segmentation.min_size_px = config.segment_min_px > 0 ? config.segment_min_px : model.segmentation().min_size_px;
+  }
+  return options;
 }
 
 }  // namespace semmap::daemon

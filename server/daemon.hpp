@@ -29,6 +29,8 @@
 #include "api/server.hpp"
 #include "mapstore/semantic_map.hpp"
 #include "pipeline/geo.hpp"
+#include "pipeline/labeller_options.hpp"
+#include "pipeline/model.hpp"
 
 namespace semmap::daemon {
 
@@ -72,8 +74,17 @@ struct IngestConfig {
   /// every pass adds new frames): a robot driving the same loop; soak tests and benchmarks.
   bool loop_source = false;
   std::size_t status_history = 10000;  // frame statuses remembered for GET /v1/frames/{id}
+  /// The vote's image segmentation (FH k, minimum segment [px at half scale]); 0 = the model's,
+  /// chosen in training. A finer minimum (20) labels held-out data better at ~40 % more time a
+  /// frame (docs/pipeline.md): for machines with cores to spare.
+  double segment_k = 0.0;
+  int segment_min_px = 0;
   IntegrateOptions integrate;
 };
+
+/// The Labeller options ingest runs with: labeller_threads, and the segmentation of
+/// segment_k / segment_min_px where set (the model's otherwise).
+LabellerOptions ingestLabellerOptions(const IngestConfig& config, const Model& model);
 
 /// Fixed when a map is created (an existing map keeps its own).
 struct MapCreateConfig {

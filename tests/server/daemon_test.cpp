@@ -39,7 +39,7 @@ TEST(ApplyConfigFile, ReadsEverySection) {
       "map_create": {"origin": [51.7, -1.2, 100], "resolution_m": 0.2},
       "map_options": {"memory_budget_mb": 64, "flush_every_frames": 200, "warm_up_s": 0, "sqlite_mmap_mb": 256},
       "ingest": {"queue_capacity": 3, "workers": 2, "replay_speed": 0, "loop_source": true, "worker_nice": -5,
-                 "worker_policy": "fifo", "worker_slice_ms": 0.3},
+                 "worker_policy": "fifo", "worker_slice_ms": 0.3, "segment_min_px": 20},
       "http": {"profile": "httplib-defaults", "threads": 32, "keep_alive_timeout_s": 1.5, "max_body_mb": 8,
                "cors_origins": ["https://ui.example"], "max_requests_per_s": 11000, "request_burst": 8,
                "min_requests_per_s": 6000,
@@ -67,6 +67,8 @@ TEST(ApplyConfigFile, ReadsEverySection) {
   EXPECT_EQ(c.http.connection.request_burst, 8u);
   EXPECT_DOUBLE_EQ(c.http.connection.request_tick_ms, 1.0);
   EXPECT_EQ(c.ingest.worker_policy, "fifo");
+  EXPECT_EQ(c.ingest.segment_min_px, 20);
+  EXPECT_DOUBLE_EQ(c.ingest.segment_k, 0.0);
   EXPECT_EQ(c.http.profile, api::HttpProfile::kHttplibDefaults);
   EXPECT_EQ(c.http.connection.threads, 32u);
   EXPECT_EQ(c.http.connection.keep_alive_timeout_ms, 1500);
@@ -101,6 +103,9 @@ TEST(ApplyConfigFile, NamesUnknownKeysWrongTypesAndBadValues) {
   expectConfigError(R"({"ingest": {"worker_nice": -21}})", "ingest.worker_nice");
   expectConfigError(R"({"ingest": {"worker_slice_ms": 0.05}})", "ingest.worker_slice_ms");
   expectConfigError(R"({"ingest": {"worker_slice_ms": 200}})", "ingest.worker_slice_ms");
+  expectConfigError(R"({"ingest": {"segment_min_px": -1}})", "ingest.segment_min_px");
+  expectConfigError(R"({"ingest": {"segment_min_px": 2.5}})", "ingest.segment_min_px");
+  expectConfigError(R"({"ingest": {"segment_k": -50}})", "ingest.segment_k");
   expectConfigError(R"({"http": {"max_requests_per_s": -1}})", "http.max_requests_per_s");
   expectConfigError(R"({"http": {"request_burst": 0}})", "http.request_burst");
   expectConfigError(R"({"http": {"request_tick_ms": -1}})", "http.request_tick_ms");
@@ -110,6 +115,27 @@ TEST(ApplyConfigFile, NamesUnknownKeysWrongTypesAndBadValues) {
   expectConfigError("{not json", "not valid JSON");
   DaemonConfig c;
   EXPECT_THROW(applyConfigFile("/nonexistent/semmap.json", c), Error);
+}
+
+TEST(IngestLabellerOptions, TheModelsSegmentationUnlessTheConfigSetsOne) {
+  std::ifstream in(test::sourceDir() + "/models/default.smm", std::ios::binary);
+  const Model model = Model::read(in, "default.smm");
+  IngestConfig c;
+  c.labeller_threads = 1;
+  LabellerOptions o = ingestLabellerOptions(c, model);
+  EXPECT_EQ(o.threads, 1);
+  EXPECT_TRUE(o.segmentation_from_model);
+  c.segment_min_px = 20;  // k stays the model's
+  o = ingestLabellerOptions(c, model);
+  EXPECT_FALSE(o.segmentation_from_model);
+  EXPECT_EQ(o.segmentation.min_size_px, 20);
+  EXPECT_DOUBLE_EQ(o.segmentation.k, model.segmentation().k);
+  c = IngestConfig{};
+  c.segment_k = 120;  // the minimum stays the model's
+  o = ingestLabellerOptions(c, model);
+  EXPECT_DOUBLE_EQ(o.segmentation.k, 120);
+  EXPECT_EQ(o.segmentation.min_size_px, model.segmentation().min_size_px);
+  EXPECT_TRUE(o.isValid());
 }
 
 TEST(ApplyListen, ParsesHostsAndPorts) {
