@@ -260,6 +260,13 @@ LabellerOptions LabellerOptions::paperExact() {
   return o;
 }
 
+void LabellerOptions::overrideSegmentation(const VoteSegmentation& model, std::optional<double> k, std::optional<int> min_size_px) {
+  if (!k && !min_size_px) return;
+  segmentation_from_model = false;
+  segmentation.k = k.value_or(model.k);
+  segmentation.min_size_px = min_size_px.value_or(model.min_size_px);
+}
+
 bool LabellerOptions::isValid(std::string* why) const {
   auto fail = [&](const std::string& m) {
     if (why) *why = m;

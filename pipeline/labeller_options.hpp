@@ -3,6 +3,7 @@
 // the fast configuration (≤ 100 ms per KITTI frame on two cores); LabellerOptions::paperExact()
 // is the paper's method: every point classified with the exact kernel, planes segmented on the
 // whole cloud before culling. docs/pipeline.md measures what each shortcut costs.
+#include <optional>
 #include <string>
 
 #include "pipeline/appearance.hpp"
@@ -51,6 +52,12 @@ struct LabellerOptions {
   /// The paper's method: no pre-cull, every point classified, exact kernel, eq. 5 over whole
   /// segments of the whole image.
   static LabellerOptions paperExact();
+
+  /// Overrides the model's vote segmentation where `k` / `min_size_px` are given, the other one
+  /// staying the model's (`model`); neither given: unchanged (segmentation_from_model). What
+  /// `semmap eval` / `semmap label --segment-k/--segment-min` and semmapd's ingest.segment_*
+  /// do.
+  void overrideSegmentation(const VoteSegmentation& model, std::optional<double> k, std::optional<int> min_size_px);
 
   /// True when every field (and every nested options struct) is valid; `why` names the field.
   bool isValid(std::string* why = nullptr) const;

@@ -235,6 +235,17 @@ void Progress::draw() {
   }
 }
 
+std::optional<double> segmentKFlag(const ArgParser& p) {
+  return p.has("--segment-k") ? std::optional<double>(p.getDouble("--segment-k")) : std::nullopt;
+}
+
+std::optional<int> segmentMinFlag(const ArgParser& p) {
+  if (!p.has("--segment-min")) return std::nullopt;
+  const long long v = p.getInt("--segment-min");
+  if (v < 1 || v > 1'000'000) throw UsageError("--segment-min must be in [1, 1000000]");
+  return static_cast<int>(v);
+}
+
 std::vector<std::string> takeRepeated(std::vector<std::string>& args, const std::string& name) {
   std::vector<std::string> values, rest;
   for (std::size_t i = 0; i < args.size(); ++i) {

@@ -79,6 +79,11 @@ class ArgParser {
 /// first; the last one is put back for the parser's checks and --help.
 std::vector<std::string> takeRepeated(std::vector<std::string>& args, const std::string& name);
 
+/// The vote-segmentation flags of `semmap eval` and `semmap label` (--segment-k K,
+/// --segment-min PX), or nullopt where absent; for LabellerOptions::overrideSegmentation.
+std::optional<double> segmentKFlag(const ArgParser& p);
+std::optional<int> segmentMinFlag(const ArgParser& p);
+
 /// Progress on stderr for long work: a bar redrawn in place on a terminal, a line every 10 %
 /// otherwise (logs, CI). Thread-compatible (one owner).
 class Progress {

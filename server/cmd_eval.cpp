@@ -192,12 +192,7 @@ int runEval(const std::vector<std::string>& raw_args) {
   LabellerOptions options;
   options.classify.kernel = kernel == "exact" ? ClassifyOptions::Kernel::kExact : ClassifyOptions::Kernel::kFast;
   options.max_classified_per_segment = static_cast<int>(per_segment);
-  if (p.has("--segment-k") || p.has("--segment-min")) {
-    options.segmentation_from_model = false;
-    options.segmentation.k = p.has("--segment-k") ? p.getDouble("--segment-k") : model->segmentation().k;
-    options.segmentation.min_size_px =
-        static_cast<int>(p.has("--segment-min") ? p.getInt("--segment-min") : model->segmentation().min_size_px);
-  }
+  options.overrideSegmentation(model->segmentation(), cli::segmentKFlag(p), cli::segmentMinFlag(p));
   if (std::string why; !options.isValid(&why)) throw cli::UsageError(why);
   options.vote = !p.has("--no-vote");
   const Labeller labeller(model, options);

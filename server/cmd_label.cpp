@@ -127,12 +127,7 @@ void writeOverlay(const fs::path& path, const Frame& frame, const LabelledScan& 
 LabellerOptions labellerOptions(const cli::ArgParser& p, const Model& model) {
   LabellerOptions o = p.has("--exact") ? LabellerOptions::paperExact() : LabellerOptions{};
   if (p.has("--no-vote")) o.vote = false;
-  if (p.has("--segment-k") || p.has("--segment-min")) {
-    o.segmentation_from_model = false;
-    o.segmentation.k = p.has("--segment-k") ? p.getDouble("--segment-k") : model.segmentation().k;
-    o.segmentation.min_size_px =
-        static_cast<int>(p.has("--segment-min") ? p.getInt("--segment-min") : model.segmentation().min_size_px);
-  }
+  o.overrideSegmentation(model.segmentation(), cli::segmentKFlag(p), cli::segmentMinFlag(p));
   if (p.has("--per-segment")) {
     const long long k = p.getInt("--per-segment");
     if (k < 0 || k > 1'000'000) throw cli::UsageError("--per-segment must be in [0, 1000000]");

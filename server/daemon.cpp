@@ -990,11 +990,8 @@ int runDaemonCommand(const std::vector<std::string>& args, const std::string& pr
 LabellerOptions ingestLabellerOptions(const IngestConfig& config, const Model& model) {
   LabellerOptions options;
   options.threads = config.labeller_threads;
-  if (config.segment_k > 0 || config.segment_min_px > 0) {
-    options.segmentation_from_model = false;
-    options.segmentation.k = config.segment_k > 0 ? config.segment_k : model.segmentation().k;
-    options.segmentation.min_size_px = config.segment_min_px > 0 ? config.segment_min_px : model.segmentation().min_size_px;
-  }
+  options.overrideSegmentation(model.segmentation(), config.segment_k > 0 ? std::optional<double>(config.segment_k) : std::nullopt,
+                               config.segment_min_px > 0 ? std::optional<int>(config.segment_min_px) : std::nullopt);
   return options;
 }
 

@@ -204,6 +204,25 @@ std::vector<std::uint32_t> sortedSources(const LabelledScan& scan) {
   return s;
 }
 
+TEST(LabellerOptions, OverrideSegmentationKeepsTheModelsOtherValue) {
+  VoteSegmentation model;
+  model.k = 50;
+  model.min_size_px = 50;
+  LabellerOptions o;
+  const SegmentationOptions before = o.segmentation;
+  o.overrideSegmentation(model, std::nullopt, std::nullopt);
+  EXPECT_TRUE(o.segmentation_from_model);  // nothing given: the model decides, as before
+  EXPECT_EQ(o.segmentation.k, before.k);
+  o.overrideSegmentation(model, std::nullopt, 20);
+  EXPECT_FALSE(o.segmentation_from_model);
+  EXPECT_EQ(o.segmentation.k, 50);
+  EXPECT_EQ(o.segmentation.min_size_px, 20);
+  LabellerOptions k_only;
+  k_only.overrideSegmentation(model, 300.0, std::nullopt);
+  EXPECT_EQ(k_only.segmentation.k, 300);
+  EXPECT_EQ(k_only.segmentation.min_size_px, 50);
+}
+
 TEST(Labeller, LabelsExactlyTheInFrustumPointsOfASyntheticStreet) {
   const Frame frame = syntheticFrame(7);
   const Labeller labeller(syntheticModel());

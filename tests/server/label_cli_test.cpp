@@ -65,7 +65,7 @@ TEST(LabelCli, SegmentMinOverridesTheModelsVoteSegmentation) {
                            shellQuote(test::sourceDir() + "/models/default.smm") + " --frame 0 --out " +
                            shellQuote(test::tempDir("label-cli-bad"));
   EXPECT_EQ(test::runSemmap(args + " --segment-min 0", &out), 2) << out;
-  EXPECT_NE(out.find("min_size_px"), std::string::npos) << out;
+  EXPECT_NE(out.find("--segment-min"), std::string::npos) << out;
   EXPECT_EQ(test::runSemmap(args + " --segment-k -3", &out), 2) << out;
 }
 
