@@ -7,7 +7,6 @@
 
 #include "pipeline/error.hpp"
 #include "pipeline/frame_scoring.hpp"
-#include "pipeline/labeller.hpp"
 #include "pipeline/vote.hpp"
 
 namespace semmap {
@@ -77,7 +76,7 @@ PoolingTuner::PoolingTuner(std::shared_ptr<const Model> model, const LabellerOpt
   });
   options_.weights.erase(std::unique(options_.weights.begin(), options_.weights.end()), options_.weights.end());
   for (float w : options_.weights) {
-    variants_.push_back(std::make_shared<const Model>(withAppearanceWeights(*model_, {w, w})));
+    labellers_.push_back(std::make_unique<const Labeller>(std::make_shared<const Model>(withAppearanceWeights(*model_, {w, w})), base_));
     for (std::size_t b = 0; b < kBranches; ++b) tallies_.emplace_back(model_->classes());
   }
 }
@@ -86,8 +85,8 @@ bool PoolingTuner::add(const Frame& frame) {
   const bool labelled = !frame.point_labels.empty() || !frame.pixel_labels.empty();
   if (!frame.hasScan() || !frame.hasImage() || !labelled) return false;
   const ClassSet& classes = model_->classes();
-  for (std::size_t c = 0; c < variants_.size(); ++c) {
-    const ScoredFrame s = scoreScan(frame, Labeller(variants_[c], base_));
+  for (std::size_t c = 0; c < labellers_.size(); ++c) {
+    const ScoredFrame s = scoreScan(frame, *labellers_[c]);
     const std::vector<int> predicted = argmaxRows(s.posterior);
     for (std::size_t i = 0; i < s.truth.size(); ++i) {
       if (s.truth[i].isIgnored()) continue;
@@ -106,12 +105,10 @@ std::array<double, 2> PoolingTuner::points() const {
 
 std::vector<PoolingCandidate> PoolingTuner::candidates() const {
   std::vector<PoolingCandidate> out;
-  for (std::size_t c = 0; c < variants_.size(); ++c) {
+  for (std::size_t c = 0; c < labellers_.size(); ++c) {
     PoolingCandidate k;
     k.weight = options_.weights[c];
-    for (std::size_t b = 0; b < kBranches; ++b) {
-      k.macro_f1[b] = macroF1(tallies_[c * kBranches + b]);
-    }
+    for (std::size_t b = 0; b < kBranches; ++b) k.macro_f1[b] = macroF1(tallies_[c * kBranches + b]);
     out.push_back(k);
   }
   return out;

@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "pipeline/frame.hpp"
+#include "pipeline/labeller.hpp"
 #include "pipeline/labeller_options.hpp"
 #include "pipeline/metrics.hpp"
 #include "pipeline/model.hpp"
@@ -77,7 +78,7 @@ class PoolingTuner {
   std::shared_ptr<const Model> model_;
   LabellerOptions base_;
   PoolingTuningOptions options_;
-  std::vector<std::shared_ptr<const Model>> variants_;  // one per candidate
+  std::vector<std::unique_ptr<const Labeller>> labellers_;  // one per candidate weight
   std::vector<ConfusionTally> tallies_;  // [candidate * 2 + branch]
   std::size_t frames_ = 0;
 };

@@ -224,6 +224,12 @@ int runTrain(const std::vector<std::string>& raw_args) {
       "expert; labelled images without scans train the appearance expert (pixels are sampled).");
   if (!p.parse(args)) return 0;
   if (data.empty()) throw cli::UsageError("at least one --data PATH is required (see 'semmap train --help')");
+  // Before the long training, not after it.
+  for (const auto& held_out : pooling)
+    for (const auto& trained_on : data_and_supplements)
+      if (overlaps(DataSelection::parse(held_out), DataSelection::parse(trained_on)))
+        std::cerr << "warning: --pooling-data " << held_out << " overlaps the training data " << trained_on
+                  << ": an expert is sure of its own training rows, so the weight chosen there favours it\n";
   const std::string out_path = p.get("--out");
   const auto spec = FeatureSpec::fromName(p.get("--feature-set"));
   if (!spec) throw cli::UsageError("unknown --feature-set '" + p.get("--feature-set") + "' (minimal, icra07, extgeom, extgeom-texture, extgeom-remission, extgeom-hog, extgeom-hog-remission)");
@@ -279,11 +285,6 @@ int runTrain(const std::vector<std::string>& raw_args) {
     bar->set(tp.done);
   }, &report);
   if (bar) bar->finish();
-  for (const auto& held_out : pooling)
-    for (const auto& trained_on : data_and_supplements)
-      if (overlaps(DataSelection::parse(held_out), DataSelection::parse(trained_on)))
-        std::cerr << "warning: --pooling-data " << held_out << " overlaps the training data " << trained_on
-                  << ": an expert is sure of its own training rows, so the weight chosen there favours it\n";
   if (!pooling.empty()) {
     // Before the vote tuning: the weights change the posteriors the vote sums.
     model = tunePooling(std::make_shared<const Model>(std::move(model)), pooling, open_options, std::cerr);
