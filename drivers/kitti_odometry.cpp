@@ -241,25 +241,21 @@ bool isOdometrySequence(const fs::path& dir) {
   return isRegularFile(dir / "calib.txt") && (isDirectory(dir / "velodyne") || isDirectory(dir / "image_2"));
 }
 
-fs::path findOdometrySequence(const fs::path& path) {
-  if (isOdometrySequence(path)) return path;
+std::vector<fs::path> findOdometrySequences(const fs::path& path) {
+  if (isOdometrySequence(path)) return {path};
   const fs::path sequences = path / "sequences";
   if (!isDirectory(sequences)) return {};
   std::vector<fs::path> found;
   std::error_code ec;
   for (const auto& entry : fs::directory_iterator(sequences, ec))
     if (isOdometrySequence(entry.path())) found.push_back(entry.path());
-  if (found.size() > 1) {
-    std::string names;
-    for (const auto& f : found) names.append(" ").append(f.filename().string());
-    throw Error(ErrorKind::kUnsupported, path.string(), "holds several sequences (" + names + " ); open one of sequences/NN");
-  }
-  return found.empty() ? fs::path{} : found.front();
+  std::sort(found.begin(), found.end());
+  return found;
 }
 
-std::unique_ptr<FrameSource> openKittiOdometry(const fs::path& path, const OpenOptions& options) {
-  const fs::path found = findOdometrySequence(path);
-  if (found.empty()) throw Error(ErrorKind::kNotFound, path.string(), "not an odometry sequence (no calib.txt + velodyne/ or image_2/)");
+namespace {
+
+std::unique_ptr<FrameSource> openOneSequence(const fs::path& found, const OpenOptions& options) {
   const fs::path sequence = normalized(found);
   std::vector<OdometryEntry> entries = listEntries(sequence);
   if (entries.empty()) throw Error(ErrorKind::kCorrupt, sequence.string(), "sequence holds no frames");
@@ -301,6 +297,87 @@ std::unique_ptr<FrameSource> openKittiOdometry(const fs::path& path, const OpenO
   described.height = info.image_height;
   info.calibration_summary = describeCalibration(described, T_camera_lidar);
   return std::make_unique<OdometrySource>(std::move(info), std::move(entries), camera, T_camera_lidar);
+}
+
+/// Several sequences as one source: their frames in sequence order, ids "NN/<stem>", each frame
+/// with its own sequence's calibration; no poses (each sequence has its own world frame).
+class MultiSequenceSource final : public FrameSource {
+ public:
+  MultiSequenceSource(SourceInfo info, std::vector<std::unique_ptr<FrameSource>> sequences, std::vector<std::string> names)
+      : info_(std::move(info)), sequences_(std::move(sequences)), names_(std::move(names)) {
+    for (std::size_t s = 0; s < sequences_.size(); ++s)
+      for (std::size_t i = 0; i < sequences_[s]->size(); ++i) index_.emplace_back(s, i);
+  }
+
+  const SourceInfo& info() const override { return info_; }
+  std::optional<Pose> pose(std::size_t) const override { return std::nullopt; }
+  std::string place(std::size_t i) const override { return names_[locate(i).first]; }
+
+  Frame frame(std::size_t i) const override {
+    const auto [s, k] = locate(i);
+    Frame frame = sequences_[s]->frame(k);
+    frame.id = names_[s] + "/" + frame.id;
+    frame.pose.reset();
+    return frame;
+  }
+
+ private:
+  std::pair<std::size_t, std::size_t> locate(std::size_t i) const {
+    requireFrameIndex(i, index_.size(), info_.path);
+    return index_[i];
+  }
+
+  SourceInfo info_;
+  std::vector<std::unique_ptr<FrameSource>> sequences_;
+  std::vector<std::string> names_;
+  std::vector<std::pair<std::size_t, std::size_t>> index_;  // (sequence, frame in it)
+};
+
+}  // namespace
+
+std::unique_ptr<FrameSource> openKittiOdometry(const fs::path& path, const OpenOptions& options) {
+  std::vector<fs::path> found = findOdometrySequences(path);
+  if (found.empty()) throw Error(ErrorKind::kNotFound, path.string(), "not an odometry sequence (no calib.txt + velodyne/ or image_2/)");
+  if (!options.sequences.empty()) {
+    std::vector<fs::path> chosen;
+    for (const std::string& name : options.sequences) {
+      const auto it = std::find_if(found.begin(), found.end(), [&](const fs::path& f) { return normalized(f).filename() == name; });
+      if (it == found.end()) {
+        std::string names;
+        for (const auto& f : found) names.append(" ").append(normalized(f).filename().string());
+        throw Error(ErrorKind::kNotFound, path.string(), "has no sequence '" + name + "' (it holds" + names + ")");
+      }
+      if (std::find(chosen.begin(), chosen.end(), *it) == chosen.end()) chosen.push_back(*it);
+    }
+    std::sort(chosen.begin(), chosen.end());
+    found = std::move(chosen);
+  }
+  if (found.size() == 1) return openOneSequence(found.front(), options);
+  if (options.oxts_dir)
+    throw Error(ErrorKind::kUnsupported, path.string(),
+                "holds " + std::to_string(found.size()) + " sequences; --oxts georeferences one: open sequences/NN (or select it)");
+
+  std::vector<std::unique_ptr<FrameSource>> sequences;
+  std::vector<std::string> names;
+  SourceInfo info;
+  info.format = "semantic-kitti";
+  info.path = normalized(path).string();
+  for (const fs::path& f : found) {
+    sequences.push_back(openOneSequence(f, options));
+    names.push_back(normalized(f).filename().string());
+    const SourceInfo& s = sequences.back()->info();
+    info.frames += s.frames;
+    info.has_scans = info.has_scans || s.has_scans;
+    info.has_point_labels = info.has_point_labels || s.has_point_labels;
+    info.has_images = info.has_images || s.has_images;
+  }
+  const SourceInfo& first = sequences.front()->info();
+  info.image_width = first.image_width;
+  info.image_height = first.image_height;
+  info.points_per_scan = first.points_per_scan;
+  info.calibration_summary = first.calibration_summary + " (sequence " + names.front() + "; each sequence has its own)";
+  info.places = names;
+  return std::make_unique<MultiSequenceSource>(std::move(info), std::move(sequences), std::move(names));
 }
 
 }  // namespace semmap

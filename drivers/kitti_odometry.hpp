@@ -52,12 +52,17 @@ Eigen::Isometry3d lidarPoseFromCameraPose(const Eigen::Isometry3d& P_world_cam0,
 
 /// True when `dir` is a sequence folder (calib.txt + velodyne/ or image_2/).
 bool isOdometrySequence(const std::filesystem::path& dir);
-/// The sequence folder that `path` names: itself, or the only `sequences/NN` below it (kUnsupported
-/// when there are several: open one of them). Empty when neither applies.
-std::filesystem::path findOdometrySequence(const std::filesystem::path& path);
+/// The sequence folders that `path` names: itself, or every `sequences/NN` below it (sorted by
+/// name). Empty when neither applies.
+std::vector<std::filesystem::path> findOdometrySequences(const std::filesystem::path& path);
 
-/// Opens a sequence (format "semantic-kitti"). Throws Error naming file and problem (scan / label
-/// count mismatch, missing calibration key, poses.txt or times.txt shorter than the frames, ...).
+/// Opens a sequence, or a root holding several (format "semantic-kitti"). A root opens every
+/// sequence below it, or those OpenOptions::sequences names (kNotFound for a name it does not
+/// hold), as one source: frames in sequence order, ids "NN/<stem>", place(i) = "NN", each frame
+/// with its own sequence's calibration and image size, and no poses (every sequence has its own
+/// world frame: open sequences/NN to map one; OpenOptions::oxts_dir with several is
+/// kUnsupported). Throws Error naming file and problem (scan / label count mismatch, missing
+/// calibration key, poses.txt or times.txt shorter than the frames, ...).
 std::unique_ptr<FrameSource> openKittiOdometry(const std::filesystem::path& path, const OpenOptions& options);
 
 }  // namespace semmap

@@ -21,13 +21,12 @@ namespace {
 
 bool startsWith(const std::string& s, const char* prefix) { return s.rfind(prefix, 0) == 0; }
 
-/// Detection of directory layouts, in the order documented on openSource. findOdometrySequence
-/// may throw (several sequences): detection errors are worth showing as they are.
+/// Detection of directory layouts, in the order documented on openSource.
 std::string detectDirectory(const fs::path& p) {
   if (!findKittiRawDrive(p).empty()) return "kitti-raw";
   if (!findKittiObjectSplit(p).empty()) return "kitti-object";
   if (isLabelImageLayout(p)) return "label-images";
-  if (!findOdometrySequence(p).empty()) return "semantic-kitti";
+  if (!findOdometrySequences(p).empty()) return "semantic-kitti";
   if (!findCamvidRoot(p).empty()) return "camvid";
   if (isPointCloudPath(p)) return "pointcloud";
   return {};

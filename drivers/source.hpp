@@ -9,6 +9,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "pipeline/frame.hpp"
 #include "pipeline/geo.hpp"
@@ -34,6 +35,9 @@ struct SourceInfo {
   std::optional<Eigen::Isometry3d> true_T_camera_lidar;
   /// For semmap logs: the format and path of the source that was recorded; empty otherwise.
   std::string recorded_format, recorded_path;
+  /// The places a source spans, when it spans several (a SemanticKITTI root: its sequence
+  /// names), in the order of FrameSource::place; empty for a source of one place.
+  std::vector<std::string> places;
 };
 
 struct OpenOptions {
@@ -49,6 +53,8 @@ struct OpenOptions {
   /// drivers/kitti_odometry.hpp). Its IMU→Velodyne calibration (calib_imu_to_velo.txt) is looked
   /// up in calib_dir, then in the date folder above the drive folder. Ignored by other formats.
   std::optional<std::string> oxts_dir;
+  /// For a SemanticKITTI / odometry root: open only these sequences ("00", "05"); empty = all.
+  std::vector<std::string> sequences;
 };
 
 class FrameSource {
@@ -62,6 +68,9 @@ class FrameSource {
   /// The pose of frame i without loading its image or scan (same value as frame(i).pose).
   /// Sources override this when they can answer cheaply; the default loads the frame.
   virtual std::optional<Pose> pose(std::size_t i) const { return frame(i).pose; }
+  /// Where frame i was recorded, for sources that span several places (SourceInfo::places: a
+  /// SemanticKITTI root's sequence name); empty for a source of one place.
+  virtual std::string place(std::size_t) const { return {}; }
 };
 
 /// Detects the format of `path` and opens it. Throws Error (kNotFound, kUnsupported, kCorrupt).

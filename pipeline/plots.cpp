@@ -106,6 +106,56 @@ cv::Mat plotRocCurves(const std::vector<std::pair<std::string, RocCurve>>& curve
   return img;
 }
 
+cv::Mat plotPlaceScores(const std::vector<PlaceScores>& rows, const ClassSet& classes, const std::string& title) {
+  const int column = 64, panel = 200, left = 56, top = 52, gap = 46;
+  const int n = std::max<int>(1, static_cast<int>(rows.size()));
+  cv::Mat img(top + 2 * panel + gap + 90, left + n * column + 20, CV_8UC3, kWhite);
+  text(img, title, cv::Point(8, 20), 0.5);
+  for (int pane = 0; pane < 2; ++pane) {
+    const int y0 = top + pane * (panel + gap);  // top of the panel: value 1
+    auto y = [&](double v) { return y0 + panel - static_cast<int>(std::lround(std::clamp(v, 0.0, 1.0) * panel)); };
+    text(img, pane == 0 ? "precision" : "recall", cv::Point(left, y0 - 8), 0.42);
+    for (int k = 0; k <= 10; k += 2) {
+      const double v = k / 10.0;
+      cv::line(img, cv::Point(left, y(v)), cv::Point(left + n * column, y(v)), k == 0 || k == 10 ? kBlack : cv::Scalar(225, 225, 225), 1);
+      char buf[8];
+      std::snprintf(buf, sizeof buf, "%.1f", v);
+      text(img, buf, cv::Point(left - 30, y(v) + 4), 0.35);
+    }
+    for (std::size_t c = 0; c < rows.size(); ++c) {
+      const PlaceScores& r = rows[c];
+      cv::Scalar colour = kGrey;
+      if (auto id = classes.find(r.name)) {
+        const Rgb rgb = classes.info(*id).color;
+        colour = cv::Scalar(rgb.b, rgb.g, rgb.r);
+      }
+      const int x0 = left + static_cast<int>(c) * column;
+      const double pooled = pane == 0 ? r.pooled_precision : r.pooled_recall;
+      if (std::isfinite(pooled)) {
+        cv::rectangle(img, cv::Point(x0 + 12, y(pooled)), cv::Point(x0 + column - 12, y(0.0)), colour, cv::FILLED);
+        cv::rectangle(img, cv::Point(x0 + 12, y(pooled)), cv::Point(x0 + column - 12, y(0.0)), kBlack, 1);
+      }
+      const std::vector<double>& places = pane == 0 ? r.precision : r.recall;
+      for (std::size_t k = 0; k < places.size(); ++k) {
+        if (!std::isfinite(places[k])) continue;
+        // Spread the dots across the bar so that equal values of several places stay visible.
+        const int dx = places.size() > 1 ? static_cast<int>(k * (column - 28) / (places.size() - 1)) : (column - 28) / 2;
+        cv::circle(img, cv::Point(x0 + 14 + dx, y(places[k])), 3, kBlack, cv::FILLED, cv::LINE_AA);
+      }
+    }
+  }
+  const int labels_y = top + 2 * panel + gap + 8;
+  for (std::size_t c = 0; c < rows.size(); ++c) {
+    const std::string& name = rows[c].name;
+    const int x0 = left + static_cast<int>(c) * column;
+    text(img, name.substr(0, 10), cv::Point(x0 + 2, labels_y + 6), 0.35);
+    if (name.size() > 10) text(img, name.substr(10, 10), cv::Point(x0 + 2, labels_y + 20), 0.35);
+  }
+  text(img, "bars: pooled over the places left out; dots: each place scored by the model trained without it",
+       cv::Point(8, img.rows - 12), 0.38);
+  return img;
+}
+
 cv::Mat plotGroundSplitError(const GroundSplitFit& fit) {
   const int cell = 4, left = 60, top = 30;
   const int n_h = static_cast<int>(fit.error.rows()), n_c = static_cast<int>(fit.error.cols());

@@ -24,6 +24,16 @@ cv::Mat plotConfusionMatrix(const Eigen::MatrixXd& normalised, const std::vector
 cv::Mat plotRocCurves(const std::vector<std::pair<std::string, RocCurve>>& curves, const ClassSet& classes,
                       const std::string& title);
 
+/// Precision and recall per class from a leave-one-place-out evaluation: for each class a bar
+/// of the pooled value and a dot per place left out (NaN values are not drawn), in two panels
+/// (precision above, recall below), bars in the class colours of `classes` where a name matches.
+struct PlaceScores {
+  std::string name;
+  double pooled_precision = 0.0, pooled_recall = 0.0;
+  std::vector<double> precision, recall;  // one per place
+};
+cv::Mat plotPlaceScores(const std::vector<PlaceScores>& rows, const ClassSet& classes, const std::string& title);
+
 /// p(error) over the threshold grid of a ground-split fit, with the chosen thresholds marked.
 cv::Mat plotGroundSplitError(const GroundSplitFit& fit);
 

@@ -15,10 +15,13 @@ target_sources(semmap PRIVATE
 )
 target_link_libraries(semmap PRIVATE semmap::drivers nlohmann_json::nlohmann_json)
 
-# pipeline commands: train, eval, label
+# pipeline commands: train, eval, eval-places, label
 target_sources(semmap PRIVATE
+  training_run.cpp
+  scoring_run.cpp
   cmd_train.cpp
   cmd_eval.cpp
+  cmd_eval_places.cpp
   cmd_label.cpp
 )
 

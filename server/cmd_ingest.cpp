@@ -98,6 +98,9 @@ int runIngest(const std::vector<std::string>& argv) {
 
   const OpenOptions source_options = sourceOptionsFromFlags(args);
   const auto source = openSource(args.get("PATH"), source_options);
+  if (source->info().places.size() > 1)
+    throw cli::UsageError(args.get("PATH") + " spans " + std::to_string(source->info().places.size()) +
+                          " places, each with its own poses: map one (e.g. --sequences " + source->info().places.front() + ")");
 
   std::shared_ptr<const Model> model;
   std::unique_ptr<Labeller> labeller;

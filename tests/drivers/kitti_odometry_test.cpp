@@ -107,11 +107,56 @@ TEST(KittiOdometry, MalformedSequences) {
     expectError([&] { openKittiOdometry(root, {}); }, ErrorKind::kCorrupt, "missing calibration key 'Tr'");
   }
   {
-    const fs::path root = test::copyFixture("semantic-kitti", "odo-two-seqs");
-    fs::copy(root / "sequences/00", root / "sequences/01", fs::copy_options::recursive);
-    expectError([&] { openKittiOdometry(root, {}); }, ErrorKind::kUnsupported, "several sequences");
-    EXPECT_EQ(openKittiOdometry(root / "sequences/01", {})->size(), 2u);
+    const fs::path root = test::copyFixture("semantic-kitti", "odo-bad-selection");
+    OpenOptions options;
+    options.sequences = {"07"};
+    expectError([&] { openKittiOdometry(root, options); }, ErrorKind::kNotFound, "has no sequence '07' (it holds 00)");
   }
+}
+
+TEST(KittiOdometry, RootWithSeveralSequencesOpensThemAll) {
+  const fs::path root = test::copyFixture("semantic-kitti", "odo-two-seqs");
+  fs::copy(root / "sequences/00", root / "sequences/01", fs::copy_options::recursive);
+  // Sequence 01 gets another calibration: each frame keeps its own sequence's.
+  std::string calib;
+  for (const auto& l : readTextLines(root / "sequences/01/calib.txt"))
+    calib += (l.rfind("P2:", 0) == 0 ? "P2: 700 0 600 45 0 700 180 0.2 0 0 1 0.003" : l) + "\n";
+  test::writeText(root / "sequences/01/calib.txt", calib);
+
+  const auto both = openKittiOdometry(root, {});
+  const SourceInfo& info = both->info();
+  EXPECT_EQ(info.format, "semantic-kitti");
+  ASSERT_EQ(both->size(), 4u);
+  EXPECT_EQ(info.places, (std::vector<std::string>{"00", "01"}));
+  EXPECT_FALSE(info.has_poses);  // each sequence has its own world frame
+  EXPECT_TRUE(info.has_point_labels);
+  const Frame a = both->frame(1), b = both->frame(2);
+  EXPECT_EQ(a.id, "00/000001");
+  EXPECT_EQ(b.id, "01/000000");
+  EXPECT_EQ(both->place(1), "00");
+  EXPECT_EQ(both->place(3), "01");
+  EXPECT_FALSE(b.pose);
+  EXPECT_FALSE(both->pose(0));
+  EXPECT_DOUBLE_EQ(b.camera.K(0, 0), 700.0);
+  EXPECT_NE(a.camera.K(0, 0), 700.0);
+  const Frame alone = openKittiOdometry(root / "sequences/01", {})->frame(0);
+  EXPECT_EQ(alone.points_lidar, b.points_lidar);
+  EXPECT_EQ(alone.point_labels, b.point_labels);
+  EXPECT_TRUE(alone.pose);  // one sequence keeps its poses
+
+  OpenOptions select;
+  select.sequences = {"01"};
+  const auto one = openKittiOdometry(root, select);
+  EXPECT_EQ(one->size(), 2u);
+  EXPECT_TRUE(one->info().has_poses);
+  EXPECT_EQ(one->frame(0).points_lidar, b.points_lidar);
+  select.sequences = {"01", "00"};
+  EXPECT_EQ(openKittiOdometry(root, select)->frame(0).id, "00/000000");  // sequence order, not the list's
+
+  OpenOptions georeferenced;
+  georeferenced.oxts_dir = (root / "oxts").string();
+  expectError([&] { openKittiOdometry(root, georeferenced); }, ErrorKind::kUnsupported, "--oxts georeferences one");
+  expectError([&] { both->frame(4); }, ErrorKind::kNotFound, "");
 }
 
 TEST(KittiOdometry, RealFrame0LabelCountsMatchSourceMd) {
@@ -138,18 +183,32 @@ TEST(KittiOdometry, RealFrame0LabelCountsMatchSourceMd) {
   EXPECT_EQ(ours[kIgnored], 2184u + 4u + 370u + 532u + 102u + 1227u + 88u);
 }
 
-TEST(KittiOdometry, RealSequenceWithSparseLabels) {
+TEST(KittiOdometry, RealRootOpensEverySequence) {
   SEMMAP_SHARED_OR_SKIP(root, "semantic-kitti");
   const auto source = openKittiOdometry(root, {});
-  ASSERT_EQ(source->size(), 6u);
-  EXPECT_TRUE(source->info().has_point_labels);
-  EXPECT_FALSE(source->frame(2).point_labels.empty());
-  EXPECT_TRUE(source->frame(3).point_labels.empty());  // SOURCE.md: 000003–000005 have no labels
-  EXPECT_TRUE(source->pose(0)->T_world_lidar.isApprox(Eigen::Isometry3d::Identity(), 1e-6));
+  const SourceInfo& info = source->info();
+  // SOURCE.md: sequence 00 frames 0-9 and frames 0, 3, 6, 9 of eight more sequences, every one
+  // labelled and with its image.
+  EXPECT_EQ(info.places, (std::vector<std::string>{"00", "01", "02", "03", "04", "05", "06", "09", "10"}));
+  ASSERT_EQ(source->size(), 10u + 8u * 4u);
+  EXPECT_TRUE(info.has_point_labels && info.has_images && info.has_scans);
+  std::map<std::string, std::size_t> per_place;
+  for (std::size_t i = 0; i < source->size(); ++i) ++per_place[source->place(i)];
+  EXPECT_EQ(per_place["00"], 10u);
+  EXPECT_EQ(per_place["10"], 4u);
+  const Frame last = source->frame(source->size() - 1);
+  EXPECT_EQ(last.id, "10/000009");
+  EXPECT_EQ(last.point_labels.size(), static_cast<std::size_t>(last.points_lidar.rows()));
+  EXPECT_EQ(last.camera.width, last.image_bgr.cols);
+
+  const auto seq00 = openKittiOdometry(fs::path(root) / "sequences/00", {});
+  ASSERT_EQ(seq00->size(), 10u);
+  for (std::size_t i = 0; i < seq00->size(); ++i) EXPECT_FALSE(seq00->frame(i).point_labels.empty()) << i;
+  EXPECT_TRUE(seq00->pose(0)->T_world_lidar.isApprox(Eigen::Isometry3d::Identity(), 1e-6));
 }
 
 TEST(KittiOdometry, GeoreferencedWithTheRawDriveOxts) {
-  SEMMAP_SHARED_OR_SKIP(root, "semantic-kitti");
+  SEMMAP_SHARED_OR_SKIP(root, "semantic-kitti/sequences/00");
   SEMMAP_SHARED_OR_SKIP(oxts, "kitti-raw/2011_10_03/2011_10_03_drive_0027_sync/oxts");
   SEMMAP_SHARED_OR_SKIP(day0926, "kitti-raw/2011_09_26");
   OpenOptions options;
@@ -173,13 +232,18 @@ TEST(KittiOdometry, GeoreferencedWithTheRawDriveOxts) {
   std::vector<std::size_t> numbers(geo->size());
   for (std::size_t i = 0; i < numbers.size(); ++i) numbers[i] = i;
   const auto gps = readOxtsPoses(oxts, numbers, std::nullopt, T_velo_imu);
+  double squared_sum = 0.0;
   for (std::size_t i = 0; i < geo->size(); ++i) {
     const double offset_m = (geo->pose(i)->T_world_lidar.translation() - gps[i].T_world_lidar.translation()).norm();
-    EXPECT_LT(offset_m, 0.5) << "frame " << i;
+    // The OXTS records of the first frames are interpolated (drivers/kitti_odometry.hpp): the
+    // rigid fit leaves them furthest from the odometry, ~0.5 m at frame 0 of ten.
+    EXPECT_LT(offset_m, 0.6) << "frame " << i;
+    squared_sum += offset_m * offset_m;
     const Eigen::Vector3d heading_geo = geo->pose(i)->T_world_lidar.linear().col(0);
     const Eigen::Vector3d heading_gps = gps[i].T_world_lidar.linear().col(0);
     EXPECT_GT(heading_geo.dot(heading_gps), std::cos(2.0 * M_PI / 180.0)) << "frame " << i;
   }
+  EXPECT_LT(std::sqrt(squared_sum / static_cast<double>(geo->size())), 0.3);
 }
 
 TEST(KittiOdometry, GeoreferenceRecoversAKnownMove) {
