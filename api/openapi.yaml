@@ -123,6 +123,12 @@ paths:
           description: Search radius [m] (configurable maximum, default 1000).
           schema: {type: number, exclusiveMinimum: 0, maximum: 1000, default: 50}
         - {$ref: '#/components/parameters/MinConfidence'}
+        - name: min_patch_m2
+          in: query
+          description: |
+            A place to go to, not a stray voxel: only voxels whose patch (the 26-connected voxels of
+            the class around it) covers at least this horizontal area [m²]. 0 = any voxel.
+          schema: {type: number, minimum: 0, maximum: 10000, default: 1}
       responses:
         '200':
           description: Nearest voxels, closest first (empty when none within max_distance_m).
@@ -140,6 +146,7 @@ paths:
                       k: {type: integer}
                       max_distance_m: {type: number}
                       min_confidence: {type: number}
+                      min_patch_m2: {type: number}
                   results:
                     type: array
                     items: {$ref: '#/components/schemas/VoxelHit'}

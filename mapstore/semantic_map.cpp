@@ -11,6 +11,7 @@
 #include <mutex>
 #include <sstream>
 #include <unordered_map>
+#include <unordered_set>
 
 #include "mapstore/frame_voxels.hpp"
 #include "mapstore/georef.hpp"
@@ -106,6 +107,12 @@ class SemanticMapImpl final : public SemanticMap {
   std::string integrityCheck() const override;
   const ClassSet& classes() const override { return classes_; }
   std::vector<VoxelHit> nearest(const NearestQuery& q) const override;
+  /// nearest() without the patch filter.
+  std::vector<VoxelHit> nearestVoxels(const NearestQuery& q) const;
+  /// True when the patch of `leaf_bits` classes around `start` covers `need_m2`; `memo` keeps
+  /// the verdict of every voxel a search visited (a patch's voxels share it).
+  bool patchCovers(const MapView& v, const VoxelIndex& start, std::uint16_t leaf_bits, double need_m2,
+                   std::unordered_map<std::uint64_t, bool>& memo) const;
   std::vector<VoxelHit> box(const BoxQuery& q) const override;
   PlaceDescription describe(const Eigen::Vector3d& at_enu, double radius_m) const override {
     return describe(at_enu, radius_m, DescribeOptions{});
@@ -546,6 +553,79 @@ VoxelHit SemanticMapImpl::hitOf(const VoxelIndex& index, const ClassBelief& beli
 }
 
 std::vector<VoxelHit> SemanticMapImpl::nearest(const NearestQuery& q) const {
+  if (!(q.min_patch_m2 >= 0 && q.min_patch_m2 <= 10000))
+    throw Error(ErrorKind::kInvalidArgument, "min_patch_m2", "must be in [0, 10000]");
+  if (q.min_patch_m2 == 0) return nearestVoxels(q);
+  // The nearest voxels in growing batches, each kept when its patch is large enough; a batch
+  // shorter than asked for means no voxel of the class is left within max_distance_m.
+  const LeafMask mask = maskOf(q.cls);
+  const auto leaf_bits = static_cast<std::uint16_t>(mask.to_ulong());
+  const auto v = view();
+  std::unordered_map<std::uint64_t, bool> memo;
+  NearestQuery batch = q;
+  batch.min_patch_m2 = 0;
+  batch.k = std::max(q.k, 16);
+  while (true) {
+    const std::vector<VoxelHit> hits = nearestVoxels(batch);
+    std::vector<VoxelHit> kept;
+    for (const VoxelHit& h : hits) {
+      VoxelIndex g;
+      if (!grid_.indexOf(h.enu, &g)) continue;
+      if (patchCovers(*v, g, leaf_bits, q.min_patch_m2, memo)) kept.push_back(h);
+      if (kept.size() == static_cast<std::size_t>(q.k)) return kept;
+    }
+    if (hits.size() < static_cast<std::size_t>(batch.k) || batch.k == 1000) return kept;
+    batch.k = std::min(1000, batch.k * 4);
+  }
+}
+
+bool SemanticMapImpl::patchCovers(const MapView& v, const VoxelIndex& start, std::uint16_t leaf_bits, double need_m2,
+                                  std::unordered_map<std::uint64_t, bool>& memo) const {
+  if (const auto it = memo.find(VoxelGrid::pack(start)); it != memo.end()) return it->second;
+  const double cell_m2 = grid_.resolution_m() * grid_.resolution_m();
+  std::unordered_map<TileKey, std::shared_ptr<const TileSnapshot>, TileKeyHash> snapshots;
+  const auto member = [&](const VoxelIndex& g) {
+    const TileKey key = grid_.tileOf(g);
+    auto s = snapshots.find(key);
+    if (s == snapshots.end()) {
+      const auto e = v.tiles.find(key);
+      s = snapshots.emplace(key, e == v.tiles.end() ? nullptr : snapshotOf(key, e->second)).first;
+    }
+    if (!s->second) return false;
+    const SnapshotVoxel* sv = s->second->find(g);
+    return sv && (leaf_bits & (1u << sv->best));
+  };
+  std::vector<VoxelIndex> visited{start};  // breadth first: visited[members] is the next to expand
+  std::unordered_set<std::uint64_t> seen{VoxelGrid::pack(start)};
+  bool covers = false;
+  std::size_t members = 0;
+  while (members < visited.size() && !covers) {
+    // Labelled voxels are the surface the lidar saw, one voxel thick: their count × a voxel's
+    // face is the patch's surface area (a pavement's horizontal area, a wall's face).
+    if (static_cast<double>(++members) * cell_m2 >= need_m2) covers = true;
+    const VoxelIndex g = visited[members - 1];
+    for (int dx = -1; dx <= 1 && !covers; ++dx)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dz = -1; dz <= 1; ++dz) {
+          const VoxelIndex n = g + VoxelIndex(dx, dy, dz);
+          const std::uint64_t code = VoxelGrid::pack(n);
+          if (!seen.insert(code).second) continue;
+          if (const auto it = memo.find(code); it != memo.end()) {
+            // Part of a patch already searched: it shares that verdict.
+            if (it->second) covers = true;
+            continue;
+          }
+          if (!member(n)) continue;
+          visited.push_back(n);
+        }
+  }
+  // Every visited voxel is connected to the start: a patch that covers the area does so for each
+  // of them, and one exhausted below it is the same small patch for each.
+  for (const VoxelIndex& g : visited) memo[VoxelGrid::pack(g)] = covers;
+  return covers;
+}
+
+std::vector<VoxelHit> SemanticMapImpl::nearestVoxels(const NearestQuery& q) const {
   requireFinite(q.at_enu, "at");
   if (q.k < 1 || q.k > 1000) throw Error(ErrorKind::kInvalidArgument, "k", "must be in 1..1000");
   if (!(q.max_distance_m > 0 && q.max_distance_m <= 100000))

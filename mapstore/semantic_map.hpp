@@ -100,12 +100,20 @@ struct VoxelHit {
   double distance_m = 0;  // from the query point (0 for box queries without a radius)
 };
 
+/// The minimum patch that `semmap query nearest` and `GET /v1/nearest` ask for unless told
+/// otherwise [m²] (docs/map.md, "Answers a planner can use": measured on maps of training places).
+inline constexpr double kDefaultMinPatchM2 = 1.0;
+
 struct NearestQuery {
   Eigen::Vector3d at_enu = Eigen::Vector3d::Zero();
   ClassId cls;   // a leaf or an inner node (wall = any wall leaf)
   int k = 1;     // 1..1000
   double max_distance_m = 50.0;
   double min_confidence = 0.0;
+  /// A place to go to, not a stray voxel: only voxels whose patch — the 26-connected voxels of
+  /// the class around it — covers at least this surface area [m²] (its voxels × resolution²:
+  /// labelled voxels are the one-voxel-thick surface the lidar saw). 0 = any voxel. In [0, 10000].
+  double min_patch_m2 = 0.0;
 };
 
 struct BoxQuery {

@@ -2,6 +2,7 @@
 // documents the HTTP API returns (mapstore/json.hpp).
 #include <cmath>
 #include <iomanip>
+#include <cstdio>
 #include <iostream>
 #include <string>
 
@@ -12,6 +13,12 @@
 
 namespace semmap {
 namespace {
+
+std::string defaultMinPatch() {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", kDefaultMinPatchM2);
+  return buf;
+}
 
 std::unique_ptr<SemanticMap> openExisting(const std::string& path) {
   MapOptions o;
@@ -60,6 +67,8 @@ int runQuery(const std::vector<std::string>& argv) {
       .option("--k", "K", "nearest: how many voxels", "1")
       .option("--max-distance-m", "D", "nearest: search radius [m]", "50")
       .option("--min-confidence", "P", "nearest / box: minimum fused confidence", "0")
+      .option("--min-patch", "M2", "nearest: only voxels whose connected patch of the class covers at least this area [m²] (0 = any voxel)",
+              defaultMinPatch())
       .option("--radius-m", "R", "describe / radius: radius of the place [m]", "5")
       .option("--min-fraction", "F", "describe: name classes covering at least this fraction", "0.1")
       .option("--min", "X,Y,Z", "box: south-west-bottom corner in ENU [m]")
@@ -83,6 +92,7 @@ int runQuery(const std::vector<std::string>& argv) {
     q.k = static_cast<int>(args.getInt("--k"));
     q.max_distance_m = args.getDouble("--max-distance-m");
     q.min_confidence = args.getDouble("--min-confidence");
+    q.min_patch_m2 = args.getDouble("--min-patch");
     const auto hits = map->nearest(q);
     if (json) std::cout << hitsToJson(hits, map->classes()) << "\n";
     else printHits(hits, *map);

@@ -86,7 +86,7 @@ TEST_F(EndpointsTest, NearestFindsTheClosestVoxelOfTheClass) {
 }
 
 TEST_F(EndpointsTest, NearestHonoursKDistanceInnerNodesAndWgs84) {
-  const json k3 = body(endpoints_.nearest({{"class", "wall"}, {"x", "0"}, {"y", "0"}, {"k", "3"}}));
+  const json k3 = body(endpoints_.nearest({{"class", "wall"}, {"x", "0"}, {"y", "0"}, {"k", "3"}, {"min_patch_m2", "0"}}));
   ASSERT_EQ(k3["results"].size(), 3u);
   EXPECT_EQ(k3["results"][0]["class"], "brick_wall");
   EXPECT_LE(k3["results"][0]["distance_m"].get<double>(), k3["results"][2]["distance_m"].get<double>());
@@ -105,16 +105,19 @@ TEST_F(EndpointsTest, NearestHonoursKDistanceInnerNodesAndWgs84) {
 TEST_F(EndpointsTest, NearestSpellsEachHitAsHitJsonDoes) {
   // The reply is written without nlohmann (JsonWriter); its hits must read back exactly as the
   // shared nlohmann form (used by /v1/voxels) of the same hits.
-  const json k3 = body(endpoints_.nearest({{"class", "wall"}, {"x", "0.3"}, {"y", "-0.7"}, {"k", "3"}}));
+  const json k3 =
+      body(endpoints_.nearest({{"class", "wall"}, {"x", "0.3"}, {"y", "-0.7"}, {"k", "3"}, {"min_patch_m2", "0.5"}}));
   NearestQuery q;
   q.cls = *map().classes().find("wall");
   q.at_enu = Eigen::Vector3d(0.3, -0.7, 0.0);
   q.k = 3;
+  q.min_patch_m2 = 0.5;
   const auto hits = map().nearest(q);
+  ASSERT_FALSE(hits.empty());
   ASSERT_EQ(k3["results"].size(), hits.size());
   for (std::size_t i = 0; i < hits.size(); ++i) EXPECT_EQ(k3["results"][i], hitJson(hits[i], map().classes())) << i;
   EXPECT_EQ(k3["query"], (json{{"class", "wall"}, {"enu", {0.3, -0.7, 0.0}}, {"k", 3}, {"max_distance_m", 50.0},
-                               {"min_confidence", 0.0}}));
+                               {"min_confidence", 0.0}, {"min_patch_m2", 0.5}}));
 }
 
 TEST_F(EndpointsTest, NearestRefusesBadParameters) {
@@ -125,6 +128,8 @@ TEST_F(EndpointsTest, NearestRefusesBadParameters) {
   expectInvalid([&] { endpoints_.nearest({{"class", "tarmac"}, {"x", "0"}, {"y", "0"}, {"k", "1001"}}); }, "k");
   expectInvalid([&] { endpoints_.nearest({{"class", "tarmac"}, {"x", "0"}, {"y", "0"}, {"min_confidence", "1.5"}}); },
                 "min_confidence");
+  expectInvalid([&] { endpoints_.nearest({{"class", "tarmac"}, {"x", "0"}, {"y", "0"}, {"min_patch_m2", "-1"}}); }, "min_patch_m2");
+  expectInvalid([&] { endpoints_.nearest({{"class", "tarmac"}, {"x", "0"}, {"y", "0"}, {"min_patch_m2", "1e9"}}); }, "min_patch_m2");
   expectInvalid([&] { endpoints_.nearest({{"class", "tarmac"}, {"x", "0"}, {"y", "0"}, {"lat", "51"}}); }, "lat");
   expectInvalid([&] { endpoints_.nearest({{"class", "tarmac"}, {"x", "0"}, {"y", "0"}, {"radius", "3"}}); }, "radius");
 }

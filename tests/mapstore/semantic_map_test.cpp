@@ -249,6 +249,57 @@ TEST(SemanticMap, NearestHonoursMinConfidence) {
   for (const auto& h : map->nearest(q)) EXPECT_GE(h.confidence, 0.9f);
 }
 
+/// A scan of class `cls` points on an n × n grid with `spacing_m`, from `corner` (z fixed).
+void addPatch(LabelledScan& s, ClassId cls, const Eigen::Vector3f& corner, int n, float spacing_m) {
+  const std::size_t num_classes = ClassSet::defaultSet().numLeaves();
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      const Eigen::Index row = s.points_lidar.rows();
+      s.points_lidar.conservativeResize(row + 1, 4);
+      s.points_lidar.row(row) << corner.x() + spacing_m * i, corner.y() + spacing_m * j, corner.z(), 1.0f;
+      Eigen::MatrixXf p = s.posterior;
+      s.posterior.resize(row + 1, static_cast<Eigen::Index>(num_classes));
+      if (row > 0) s.posterior.topRows(row) = p;
+      s.posterior.row(row).setConstant(0.1f / static_cast<float>(num_classes - 1));
+      s.posterior(row, cls.value) = 0.9f;
+      s.class_id.push_back(cls);
+    }
+}
+
+TEST(SemanticMap, NearestWithAMinimumPatchSkipsStrayVoxels) {
+  auto map = SemanticMap::open(freshPath("patch"), optionsAt(GeoPoint{51.75, -1.25, 100.0}, 0.1));
+  const ClassId pavement = *map->classes().find("pavement"), tarmac = *map->classes().find("tarmac");
+  LabelledScan scan;
+  scan.points_lidar.resize(0, 4);
+  addPatch(scan, pavement, {1.02f, 0.02f, 0.02f}, 1, 0.1f);    // a stray voxel, 1 m away
+  addPatch(scan, pavement, {3.02f, 0.02f, 0.02f}, 4, 0.1f);    // 16 voxels = 0.16 m², 3 m away
+  addPatch(scan, tarmac, {1.52f, -3.0f, 0.02f}, 20, 0.1f);     // a large patch of another class
+  addPatch(scan, pavement, {6.02f, -0.98f, 0.02f}, 20, 0.1f);  // 400 voxels = 4 m², 6 m away
+  Pose pose;
+  ASSERT_TRUE(map->integrate(map->beginRun("patches", "test"), scan, pose));
+
+  NearestQuery q;
+  q.cls = pavement;
+  q.at_enu = Eigen::Vector3d(0, 0, 0);
+  ASSERT_EQ(map->nearest(q).size(), 1u);
+  EXPECT_NEAR(map->nearest(q)[0].enu.x(), 1.05, 1e-6);  // any voxel: the stray one
+  q.min_patch_m2 = 0.1;
+  EXPECT_NEAR(map->nearest(q).at(0).enu.x(), 3.05, 1e-6);
+  q.min_patch_m2 = 1.0;
+  EXPECT_NEAR(map->nearest(q).at(0).enu.x(), 6.05, 1e-6);
+  q.k = 3;  // the k nearest voxels of large patches, nearest first
+  const auto three = map->nearest(q);
+  ASSERT_EQ(three.size(), 3u);
+  for (const auto& h : three) EXPECT_GT(h.enu.x(), 6.0);
+  EXPECT_LE(three[0].distance_m, three[2].distance_m);
+  q.min_patch_m2 = 5.0;  // larger than every patch
+  EXPECT_TRUE(map->nearest(q).empty());
+  q.min_patch_m2 = -1.0;
+  EXPECT_THROW(map->nearest(q), Error);
+  q.min_patch_m2 = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(map->nearest(q), Error);
+}
+
 TEST(SemanticMap, BoxQueryPagesDeterministically) {
   test::StreetScene scene(shortStreet());
   auto map = SemanticMap::open(freshPath("box"), optionsAt(scene.params().origin));
