@@ -156,6 +156,78 @@ cv::Mat plotPlaceScores(const std::vector<PlaceScores>& rows, const ClassSet& cl
   return img;
 }
 
+cv::Mat plotReliability(const std::vector<ReliabilityBin>& bins, const std::string& title) {
+  const int size = 400, left = 56, top = 40;
+  cv::Mat img(top + size + 60, left + size + 30, CV_8UC3, kWhite);
+  text(img, title, cv::Point(8, 22), 0.5);
+  auto px = [&](double x, double y) {
+    return cv::Point(left + static_cast<int>(std::lround(std::clamp(x, 0.0, 1.0) * size)),
+                     top + size - static_cast<int>(std::lround(std::clamp(y, 0.0, 1.0) * size)));
+  };
+  for (const ReliabilityBin& b : bins) {
+    if (b.count == 0 || !std::isfinite(b.right)) continue;
+    cv::rectangle(img, px(b.lo, b.right), px(b.hi, 0.0), cv::Scalar(235, 190, 150), cv::FILLED);
+    cv::rectangle(img, px(b.lo, b.right), px(b.hi, 0.0), cv::Scalar(150, 90, 40), 1);
+  }
+  cv::rectangle(img, px(0, 1), px(1, 0), kBlack, 1);
+  cv::line(img, px(0, 0), px(1, 1), kGrey, 1, cv::LINE_AA);
+  cv::Point last(-1, -1);
+  for (const ReliabilityBin& b : bins) {
+    if (!std::isfinite(b.right_at_or_above)) continue;
+    const cv::Point at = px(b.lo, b.right_at_or_above);
+    if (last.x >= 0) cv::line(img, last, at, cv::Scalar(40, 40, 200), 2, cv::LINE_AA);
+    cv::circle(img, at, 3, cv::Scalar(40, 40, 200), cv::FILLED, cv::LINE_AA);
+    last = at;
+  }
+  for (int k = 0; k <= 10; k += 2) {
+    char buf[8];
+    std::snprintf(buf, sizeof buf, "%.1f", k / 10.0);
+    text(img, buf, px(k / 10.0, 0) + cv::Point(-10, 16), 0.35);
+    text(img, buf, px(0, k / 10.0) + cv::Point(-30, 4), 0.35);
+  }
+  text(img, "reported confidence", cv::Point(left + size / 2 - 70, top + size + 34), 0.4);
+  verticalText(img, "share right", cv::Point(4, top + size / 2 + 40), 0.4);
+  text(img, "bars: share right in the bin; red: share right at confidence >= the bin's edge", cv::Point(8, img.rows - 8), 0.35);
+  return img;
+}
+
+cv::Mat plotBars(const std::vector<std::pair<std::string, double>>& bars, const std::vector<double>& targets, const ClassSet& classes,
+                 const std::string& title, const std::string& axis) {
+  const int column = 72, panel = 260, left = 56, top = 44;
+  const int n = std::max<int>(1, static_cast<int>(bars.size()));
+  cv::Mat img(top + panel + 60, left + n * column + 20, CV_8UC3, kWhite);
+  text(img, title, cv::Point(8, 22), 0.5);
+  auto y = [&](double v) { return top + panel - static_cast<int>(std::lround(std::clamp(v, 0.0, 1.0) * panel)); };
+  for (int k = 0; k <= 10; k += 2) {
+    cv::line(img, cv::Point(left, y(k / 10.0)), cv::Point(left + n * column, y(k / 10.0)), k == 0 || k == 10 ? kBlack : cv::Scalar(225, 225, 225), 1);
+    char buf[8];
+    std::snprintf(buf, sizeof buf, "%.1f", k / 10.0);
+    text(img, buf, cv::Point(left - 30, y(k / 10.0) + 4), 0.35);
+  }
+  verticalText(img, axis, cv::Point(2, top + panel / 2 + 50), 0.38);
+  for (std::size_t i = 0; i < bars.size(); ++i) {
+    const auto& [name, value] = bars[i];
+    cv::Scalar colour = kGrey;
+    if (auto id = classes.find(name)) {
+      const Rgb rgb = classes.info(*id).color;
+      colour = cv::Scalar(rgb.b, rgb.g, rgb.r);
+    }
+    const int x0 = left + static_cast<int>(i) * column;
+    if (std::isfinite(value)) {
+      cv::rectangle(img, cv::Point(x0 + 14, y(value)), cv::Point(x0 + column - 14, y(0.0)), colour, cv::FILLED);
+      cv::rectangle(img, cv::Point(x0 + 14, y(value)), cv::Point(x0 + column - 14, y(0.0)), kBlack, 1);
+      char buf[16];
+      std::snprintf(buf, sizeof buf, "%.0f%%", 100.0 * value);
+      text(img, buf, cv::Point(x0 + 18, y(value) - 5), 0.38);
+    }
+    if (i < targets.size() && std::isfinite(targets[i]))
+      cv::line(img, cv::Point(x0 + 6, y(targets[i])), cv::Point(x0 + column - 6, y(targets[i])), cv::Scalar(0, 0, 220), 2);
+    text(img, name.substr(0, 11), cv::Point(x0 + 4, top + panel + 18), 0.38);
+  }
+  text(img, "red: target", cv::Point(8, img.rows - 10), 0.38);
+  return img;
+}
+
 cv::Mat plotGroundSplitError(const GroundSplitFit& fit) {
   const int cell = 4, left = 60, top = 30;
   const int n_h = static_cast<int>(fit.error.rows()), n_c = static_cast<int>(fit.error.cols());

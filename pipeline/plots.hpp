@@ -34,6 +34,22 @@ struct PlaceScores {
 };
 cv::Mat plotPlaceScores(const std::vector<PlaceScores>& rows, const ClassSet& classes, const std::string& title);
 
+/// A reliability diagram: for confidence bins, the fraction of items that were right (bars, width
+/// = the bin) against the diagonal, and the fraction right among all items at or above each bin's
+/// lower edge (line: "of voxels reported at confidence ≥ p, this share is right").
+struct ReliabilityBin {
+  double lo = 0.0, hi = 0.0;  // confidence range [lo, hi)
+  std::size_t count = 0;
+  double right = 0.0;          // fraction right in the bin; NaN when empty
+  double right_at_or_above = 0.0;  // fraction right of every item with confidence ≥ lo; NaN when none
+};
+cv::Mat plotReliability(const std::vector<ReliabilityBin>& bins, const std::string& title);
+
+/// One bar per entry (value in [0, 1]) in the class colour of its name where `classes` has it,
+/// with a tick at its target where targets[i] is finite.
+cv::Mat plotBars(const std::vector<std::pair<std::string, double>>& bars, const std::vector<double>& targets, const ClassSet& classes,
+                 const std::string& title, const std::string& axis);
+
 /// p(error) over the threshold grid of a ground-split fit, with the chosen thresholds marked.
 cv::Mat plotGroundSplitError(const GroundSplitFit& fit);
 

@@ -25,8 +25,9 @@ target_sources(semmap PRIVATE
   cmd_label.cpp
 )
 
-# map commands: ingest, query, export, map-info
+# map commands: ingest, query, export, map-info, eval-map
 target_sources(semmap PRIVATE
+  cmd_eval_map.cpp
   cmd_ingest.cpp
   cmd_query.cpp
   cmd_export.cpp

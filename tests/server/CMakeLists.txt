@@ -8,6 +8,7 @@ add_dependencies(semmap_server_tests semmap)
 target_sources(semmap_server_tests PRIVATE
   eval_regression_test.cpp
   eval_places_test.cpp
+  eval_map_test.cpp
   train_cli_test.cpp
   label_cli_test.cpp
   calibrate_cli_test.cpp
