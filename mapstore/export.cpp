@@ -35,7 +35,7 @@ struct Collected {
 Collected collect(const SemanticMap& map, const ExportOptions& o) {
   std::vector<MapVoxel> voxels;
   map.forEachVoxel(o.bbox_enu, [&](const MapVoxel& v) {
-    if (coveredProbability(v.belief, map.classes(), specificClass(v.belief, map.classes())) >= o.min_confidence)
+    if (fusedConfidence(v.belief, map.classes(), specificClass(v.belief, map.classes())) >= o.min_confidence)
       voxels.push_back(v);
   });
   Collected c;
@@ -49,7 +49,7 @@ Collected collect(const SemanticMap& map, const ExportOptions& o) {
   for (const auto& v : voxels) {
     const ClassId cls = specificClass(v.belief, cs);
     c.records.push_back({(v.enu - c.offset).cast<float>(), cs.info(cls).color, cls.value,
-                         static_cast<float>(coveredProbability(v.belief, cs, cls)), v.belief.observations, v.belief,
+                         static_cast<float>(fusedConfidence(v.belief, cs, cls)), v.belief.observations, v.belief,
                          v.occupancy});
   }
   return c;

@@ -153,6 +153,15 @@ double coveredProbability(const ClassBelief& belief, const ClassSet& classes, Cl
   return sum;
 }
 
+double evidenceWeight(const ClassBelief& belief) {
+  const double n = belief.observations;
+  return n / (n + kConfidencePseudoObservations);
+}
+
+double fusedConfidence(const ClassBelief& belief, const ClassSet& classes, ClassId node) {
+  return coveredProbability(belief, classes, node) * evidenceWeight(belief);
+}
+
 ClassId specificClass(const ClassBelief& belief, const ClassSet& classes, double min_share) {
   ClassId c = belief.best();
   if (c.isIgnored() || !classes.contains(c)) return c;

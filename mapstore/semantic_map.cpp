@@ -58,7 +58,7 @@ double confidenceOf(const ClassBelief& b, const LeafMask& mask, std::size_t num_
   double sum = 0;
   for (std::size_t c = 0; c < num_classes; ++c)
     if (mask[c]) sum += q[c];
-  return sum;
+  return sum * evidenceWeight(b);  // = fusedConfidence(b, classes, node) for the node of `mask`
 }
 
 Eigen::AlignedBox3d everywhere() {

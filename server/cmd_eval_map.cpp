@@ -168,6 +168,9 @@ int runEvalMap(const std::vector<std::string>& args) {
   constexpr int kBins = 10;
   std::vector<std::size_t> bin_count(kBins, 0), bin_right(kBins, 0);
   std::size_t voxels = 0, voxels_without_truth = 0;
+  // By observations (1 .. kMaxObs, the last bucket holding more): voxels, right, summed share.
+  constexpr int kMaxObs = 10;
+  std::vector<double> obs_voxels(kMaxObs + 1, 0), obs_right(kMaxObs + 1, 0), obs_share(kMaxObs + 1, 0);
   pred->forEachVoxel(Eigen::AlignedBox3d(), [&](const MapVoxel& v) {
     ++voxels;
     const auto there = truth->voxelAt(v.enu);
@@ -176,10 +179,15 @@ int runEvalMap(const std::vector<std::string>& args) {
       return;
     }
     const ClassId cls = specificClass(v.belief, classes);
-    const double confidence = coveredProbability(v.belief, classes, cls);
+    const double confidence = fusedConfidence(v.belief, classes, cls);
     const int b = std::clamp(static_cast<int>(confidence * kBins), 0, kBins - 1);
     ++bin_count[static_cast<std::size_t>(b)];
-    if (classes.covers(there->cls, cls)) ++bin_right[static_cast<std::size_t>(b)];
+    const bool right = classes.covers(there->cls, cls);
+    if (right) ++bin_right[static_cast<std::size_t>(b)];
+    const auto o = static_cast<std::size_t>(std::clamp<int>(v.belief.observations, 1, kMaxObs));
+    obs_voxels[o] += 1;
+    obs_right[o] += right ? 1 : 0;
+    obs_share[o] += coveredProbability(v.belief, classes, cls);
   });
   std::vector<ReliabilityBin> bins(kBins);
   std::size_t above_count = 0, above_right = 0;
@@ -229,7 +237,19 @@ int runEvalMap(const std::vector<std::string>& args) {
   for (const auto& bin : bins)
     reliability.push_back({{"lo", bin.lo}, {"hi", bin.hi}, {"voxels", bin.count}, {"share_right", number(bin.right)},
                            {"share_right_at_or_above", number(bin.right_at_or_above)}});
-  j["reliability"] = {{"bins", reliability}, {"voxels", voxels}, {"voxels_without_truth", voxels_without_truth},
+  nlohmann::json by_observations = nlohmann::json::array();
+  for (int o = 1; o <= kMaxObs; ++o) {
+    const auto i = static_cast<std::size_t>(o);
+    if (obs_voxels[i] == 0) continue;
+    by_observations.push_back({{"observations", o == kMaxObs ? std::to_string(kMaxObs) + "+" : std::to_string(o)},
+                               {"voxels", obs_voxels[i]},
+                               {"share_right", obs_right[i] / obs_voxels[i]},
+                               {"mean_fused_share", obs_share[i] / obs_voxels[i]}});
+  }
+  j["reliability"] = {{"bins", reliability},
+                      {"by_observations", by_observations},
+                      {"voxels", voxels},
+                      {"voxels_without_truth", voxels_without_truth},
                       {"expected_calibration_error", number(ece)}};
 
   if (p.has("--json")) {

@@ -164,6 +164,7 @@ int runEvalPlaces(const std::vector<std::string>& raw_args) {
       .option("--also-train", "PATH[@A:B,...]", "labelled data every fold trains on and none scores (e.g. CamVid, KITTI object); repeatable")
       .option("--supplement", "PATH[@A:B,...]", "as semmap train --supplement, in every fold; repeatable")
       .option("--pooling-data", "PATH[@A:B,...]", "as semmap train --pooling-data, in every fold (must not be a place); repeatable")
+      .option("--folds", "PLACE[,PLACE...]", "score only these places (every other place still trains each fold); default: every place")
       .option("--min-support", "N", "a place's precision / recall of a class counts towards the worst place with at least N points predicted / labelled", std::string("500"))
       .option("--per-segment", "N", "as semmap eval: classify at most N points per image segment, the vote labels the rest (0 = every point)", std::string("0"))
       .flag("--json", "print one JSON object instead of tables (docs/eval.md)")
@@ -186,6 +187,19 @@ int runEvalPlaces(const std::vector<std::string>& raw_args) {
   run.supplements = supplements;
   run.pooling = pooling;
   const std::vector<Place> places = findPlaces(data, run.open_options);
+  std::vector<std::size_t> folds;  // places scored, in place order
+  if (const auto chosen = p.maybe("--folds")) {
+    std::stringstream in(*chosen);
+    std::vector<std::string> names;
+    for (std::string name; std::getline(in, name, ',');) names.push_back(name);
+    for (std::size_t i = 0; i < places.size(); ++i)
+      if (std::find(names.begin(), names.end(), places[i].name) != names.end()) folds.push_back(i);
+    for (const std::string& name : names)
+      if (std::none_of(places.begin(), places.end(), [&](const Place& pl) { return pl.name == name; }))
+        throw cli::UsageError("--folds: no place '" + name + "'");
+  } else {
+    for (std::size_t i = 0; i < places.size(); ++i) folds.push_back(i);
+  }
   for (const auto& held_out : pooling)
     for (const Place& place : places)
       if (selectionsOverlap(DataSelection::parse(held_out), place.selection))
@@ -208,9 +222,12 @@ int runEvalPlaces(const std::vector<std::string>& raw_args) {
   std::vector<nlohmann::json> vote_choices;
   TrainingDataCache cache;
   std::ostringstream training_log;  // every fold's training log, kept out of the report
-  for (std::size_t i = 0; i < places.size(); ++i) {
+  std::vector<Place> scored;  // the places of `folds`, as reports[] holds them
+  for (std::size_t fold_number = 0; fold_number < folds.size(); ++fold_number) {
+    const std::size_t i = folds[fold_number];
     const Place& place = places[i];
-    std::cerr << "fold " << i + 1 << " / " << places.size() << ": training without " << place.name << "\n";
+    scored.push_back(place);
+    std::cerr << "fold " << fold_number + 1 << " / " << folds.size() << ": training without " << place.name << "\n";
     TrainingRun fold = run;
     fold.data = trainingArguments(places, i);
     fold.data.insert(fold.data.end(), also_train.begin(), also_train.end());
@@ -242,15 +259,15 @@ int runEvalPlaces(const std::vector<std::string>& raw_args) {
   for (std::size_t n : frames_skipped) skipped += n;
   j["pooled"] = evaluationJson(pooled, "all places, each scored by the model trained without it", "", skipped);
   nlohmann::json per_place = nlohmann::json::array();
-  for (std::size_t i = 0; i < places.size(); ++i) {
-    nlohmann::json r = evaluationJson(reports[i], toArgument(places[i].selection), "", frames_skipped[i]);
-    r["place"] = places[i].name;
+  for (std::size_t i = 0; i < scored.size(); ++i) {
+    nlohmann::json r = evaluationJson(reports[i], toArgument(scored[i].selection), "", frames_skipped[i]);
+    r["place"] = scored[i].name;
     r["vote_segmentation"] = vote_choices[i];
     per_place.push_back(std::move(r));
   }
   j["places"] = per_place;
-  j["worst"] = {{"classes", viewJson(pooled, reports, places, &EvaluationReport::voted_leaves, min_points)},
-                {"meta", viewJson(pooled, reports, places, &EvaluationReport::voted_meta, min_points)}};
+  j["worst"] = {{"classes", viewJson(pooled, reports, scored, &EvaluationReport::voted_leaves, min_points)},
+                {"meta", viewJson(pooled, reports, scored, &EvaluationReport::voted_meta, min_points)}};
   j["min_support"] = min_support;
   j["training"] = {{"also_train", also_train}, {"supplements", supplements}, {"pooling_data", pooling},
                    {"feature_set", run.options.features.name()}, {"per_class", run.options.per_class}};
@@ -258,19 +275,20 @@ int runEvalPlaces(const std::vector<std::string>& raw_args) {
   if (p.has("--json")) {
     std::cout << j.dump(2) << "\n";
   } else {
-    std::cout << "leave-one-place-out over " << places.size() << " places; each scored by a model trained without it ("
+    std::cout << "leave-one-place-out over " << places.size() << " places, " << scored.size()
+              << " scored; each scored by a model trained without it ("
               << run.options.features.name() << ")\n";
     std::cout << "  place        frames    points   ground err [%]   voted mIoU [%]\n";
-    for (std::size_t i = 0; i < places.size(); ++i) {
+    for (std::size_t i = 0; i < scored.size(); ++i) {
       char line[160];
-      std::snprintf(line, sizeof line, "  %-12s %6zu %9.0f   %s            %s\n", places[i].name.c_str(), reports[i].frames,
+      std::snprintf(line, sizeof line, "  %-12s %6zu %9.0f   %s            %s\n", scored[i].name.c_str(), reports[i].frames,
                     reports[i].points, percent(reports[i].voted_ground_error).c_str(), percent(meanIoU(reports[i].voted_leaves).mean).c_str());
       std::cout << line;
     }
     std::cout << "pooled: " << static_cast<std::size_t>(pooled.points) << " points, voted ground / non-ground error "
               << percent(pooled.voted_ground_error) << " %, voted mIoU " << percent(meanIoU(pooled.voted_leaves).mean) << " %\n";
-    printView(pooled, reports, places, &EvaluationReport::voted_meta, min_points, "meta classes (Table 7), pooled", std::cout);
-    printView(pooled, reports, places, &EvaluationReport::voted_leaves, min_points, "original classes (Table 6), pooled", std::cout);
+    printView(pooled, reports, scored, &EvaluationReport::voted_meta, min_points, "meta classes (Table 7), pooled", std::cout);
+    printView(pooled, reports, scored, &EvaluationReport::voted_leaves, min_points, "original classes (Table 6), pooled", std::cout);
   }
   if (out_dir) {
     const std::filesystem::path dir(*out_dir);
@@ -278,7 +296,7 @@ int runEvalPlaces(const std::vector<std::string>& raw_args) {
     for (const auto& [name, view] : {std::pair{"places_meta.png", &EvaluationReport::voted_meta},
                                      std::pair{"places_classes.png", &EvaluationReport::voted_leaves}}) {
       const cv::Mat img = plotPlaceScores(placeScores(pooled, reports, view, min_points), classes,
-                                          "voted P/R by place left out (" + std::to_string(places.size()) + " places)");
+                                          "voted P/R by place left out (" + std::to_string(scored.size()) + " places)");
       if (!cv::imwrite((dir / name).string(), img)) throw Error(ErrorKind::kIo, (dir / name).string(), "cannot write PNG");
     }
     writeEvaluationFiles(dir / "pooled", pooled, j["pooled"], classes);

@@ -38,7 +38,7 @@ TEST(EvalPlaces, EveryPlaceIsScoredByTheModelTrainedWithoutIt) {
                             &out),
             0)
       << out;
-  EXPECT_NE(out.find("leave-one-place-out over 3 places"), std::string::npos) << out;
+  EXPECT_NE(out.find("leave-one-place-out over 3 places, 3 scored"), std::string::npos) << out;
   const nlohmann::json j = readJson(dir / "out" / "report.json");
   ASSERT_TRUE(j.is_object());
   ASSERT_EQ(j.at("places").size(), 3u);
@@ -130,6 +130,26 @@ TEST(EvalPlaces, ASemanticKittiRootIsOnePlacePerSequence) {
       << out;
 }
 
+TEST(EvalPlaces, FoldsScoresOnlyTheNamedPlaces) {
+  const fs::path dir = test::tempDir("eval-places-folds");
+  std::string out;
+  ASSERT_EQ(test::runSemmap("eval-places --data " + shellQuote(sim(61)) + " --data " + shellQuote(sim(62)) + " --data " + shellQuote(sim(63)) +
+                                " --folds " + shellQuote(sim(63)) + kTraining + " --no-vote-tuning --out " + shellQuote(dir.string()),
+                            &out),
+            0)
+      << out;
+  EXPECT_NE(out.find("over 3 places, 1 scored"), std::string::npos) << out;
+  const nlohmann::json j = readJson(dir / "report.json");
+  ASSERT_EQ(j.at("places").size(), 1u);
+  EXPECT_EQ(j.at("places").at(0).at("place"), sim(63));
+  EXPECT_EQ(j.at("pooled").at("points"), j.at("places").at(0).at("points"));
+  std::ifstream log_file(dir / "training.log");
+  const std::string log((std::istreambuf_iterator<char>(log_file)), std::istreambuf_iterator<char>());
+  EXPECT_NE(log.find("data " + sim(61)), std::string::npos) << log;  // the other places still train
+  EXPECT_NE(log.find("data " + sim(62)), std::string::npos) << log;
+  EXPECT_EQ(log.find("== fold without " + sim(61)), std::string::npos) << log;
+}
+
 TEST(EvalPlaces, UsageErrors) {
   std::string out;
   EXPECT_EQ(test::runSemmap("eval-places --data " + shellQuote(sim(61)) + kTraining, &out), 2) << out;
@@ -142,6 +162,9 @@ TEST(EvalPlaces, UsageErrors) {
   EXPECT_NE(out.find("overlaps place"), std::string::npos) << out;
   EXPECT_EQ(test::runSemmap("eval-places --data " + shellQuote(sim(61)) + " --data " + shellQuote(sim(62)) + " --vote-segment 0,50", &out), 2)
       << out;
+  EXPECT_EQ(test::runSemmap("eval-places --data " + shellQuote(sim(61)) + " --data " + shellQuote(sim(62)) + " --folds nowhere", &out), 2)
+      << out;
+  EXPECT_NE(out.find("no place 'nowhere'"), std::string::npos) << out;
   EXPECT_EQ(test::runSemmap("eval-places --help", &out), 0);
   EXPECT_NE(out.find("--also-train"), std::string::npos) << out;
 }
