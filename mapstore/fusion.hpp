@@ -15,10 +15,10 @@
 //   kPosteriorMean   — q = mean of the observed posteriors (robust to one confident mistake).
 //   kArgmaxVote      — q = fraction of observations whose arg-max was c (majority vote; an
 //                      observation tied between classes splits its vote among them).
-// The map uses kPosteriorMean by default: on real places scored by models that never saw them it
-// labels voxels as well as the vote (within a point) and, unlike the vote, keeps what the
-// classifiers said, so its confidence means something (fusedConfidence; docs/map.md, "Fusion
-// rule" and "Confidence"). The others stay selectable per map (`semmap ingest --fusion`).
+// The map uses kArgmaxVote by default: it measured best of the three on synthetic streets and
+// on SemanticKITTI with simulated segment-level label errors, calibrated or not (docs/map.md
+// has the per-class IoU table); the product over-trusts confident patch mistakes, the mean
+// sits between. The others stay selectable per map (`semmap ingest --fusion`).
 #include <array>
 #include <cstdint>
 #include <span>
@@ -39,7 +39,7 @@ const char* toString(FusionRule rule);
 FusionRule parseFusionRule(std::string_view text, const std::string& where);
 
 struct FusionParams {
-  FusionRule rule = FusionRule::kPosteriorMean;
+  FusionRule rule = FusionRule::kArgmaxVote;
   /// kLogPosteriorSum only: no class falls further than this below the best one [nat]. 10 nat
   /// ≈ odds of 22000:1; two confident contradicting frames can still overturn a label. ≤ 15.8.
   double max_deficit_nats = 10.0;

@@ -13,7 +13,6 @@
 
 #include "drivers/source.hpp"
 #include "drivers/source_flags.hpp"
-#include "mapstore/fusion.hpp"
 #include "mapstore/semantic_map.hpp"
 #include "pipeline/error.hpp"
 #include "pipeline/labeller.hpp"
@@ -81,7 +80,7 @@ int runIngest(const std::vector<std::string>& argv) {
       .option("--resolution-m", "R", "voxel size of a new map [m]", "0.1")
       .option("--tile-size-m", "S", "tile edge of a new map [m]", "64")
       .option("--fusion", "RULE", "class fusion of a new map: log-posterior-sum, posterior-mean, argmax-vote",
-              toString(FusionParams{}.rule))
+              "argmax-vote")
       .flag("--ray-cast", "clear free space along each ray (slower; lets things that moved away fade)")
       .option("--max-range-m", "R", "ignore returns further than this [m]", "60")
       .option("--frames", "A:B", "only frames A (inclusive) to B (exclusive), 0-based")

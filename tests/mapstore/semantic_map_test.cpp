@@ -426,10 +426,7 @@ TEST(SemanticMap, FusionBeatsSingleFrameLabels) {
     best_mean = std::max(best_mean, f.mean);
   }
   EXPECT_GT(default_mean, single_mean + 0.25);
-  // The default (posterior mean) keeps the classifiers' posteriors for a confidence that means
-  // something; on these simulated patch errors it may give up at most 2 points to the best rule
-  // (the vote: 0.881 against 0.873; on real held-out places the two label voxels alike, docs/map.md).
-  EXPECT_GE(default_mean, best_mean - 0.02) << "the default rule fell too far behind the best measured one";
+  EXPECT_GE(default_mean, best_mean - 0.01) << "the default rule should be the best measured one";
 }
 
 TEST(SemanticMap, RemoveRunRebuildsFromTheOtherRuns) {
