@@ -78,19 +78,20 @@ void fuse(const FusionParams& params, std::span<const float> posterior, ClassBel
 /// Probability mass of every leaf that `node` covers (node may be a leaf or an inner node).
 double coveredProbability(const ClassBelief& belief, const ClassSet& classes, ClassId node);
 
-/// Pseudo-observations of the confidence's evidence weight (below). Chosen on maps of training
-/// places (docs/map.md, "Confidence").
-inline constexpr double kConfidencePseudoObservations = 1.0;
+/// Pseudo-observations of the confidence's evidence weight (below): fitted so that the mean
+/// confidence of voxels seen n times matches their share right on maps of six SemanticKITTI
+/// sequences, each labelled by a model trained without it (docs/map.md, "Confidence").
+inline constexpr double kConfidencePseudoObservations = 0.4;
 
 /// How much a voxel's fused distribution can be trusted for its evidence: n / (n + κ), n its
-/// observations (frames), κ = kConfidencePseudoObservations. A voxel seen once is worth half
-/// what a voxel seen often and consistently is.
+/// observations (frames), κ = kConfidencePseudoObservations: 0.71 for a voxel seen once, 0.83
+/// twice, 0.91 four times.
 double evidenceWeight(const ClassBelief& belief);
 
 /// The confidence the map reports for `node` (hits, min_confidence, exports): the fused
 /// probability mass of the leaves `node` covers × evidenceWeight. With the default fusion rule
-/// (kPosteriorMean) the mass is the mean classifier posterior over the frames that saw the voxel,
-/// so the confidence falls with uncertain classifiers, with disagreeing frames and with few frames.
+/// (kArgmaxVote) the mass is the share of frames that agreed, so the confidence falls with
+/// disagreeing frames and with few frames.
 double fusedConfidence(const ClassBelief& belief, const ClassSet& classes, ClassId node);
 
 /// The most specific class the evidence supports: the arg-max leaf, unless it holds less than

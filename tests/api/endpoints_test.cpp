@@ -7,6 +7,7 @@
 
 #include "api/base64.hpp"
 #include "api/json_codec.hpp"
+#include "mapstore/fusion.hpp"
 #include "pipeline/error.hpp"
 #include "tests/api/map_fixture.hpp"
 
@@ -81,8 +82,10 @@ TEST_F(EndpointsTest, NearestFindsTheClosestVoxelOfTheClass) {
   EXPECT_NEAR(hit["distance_m"].get<double>(), std::sqrt(5.0), 0.15);
   EXPECT_NEAR(hit["enu"][0].get<double>(), 2.0, 0.1);
   EXPECT_NEAR(hit["wgs84"][0].get<double>(), test::testOrigin().lat_deg, 1e-4);
-  EXPECT_GT(hit["confidence"].get<double>(), 0.5);
-  EXPECT_GE(hit["observations"].get<int>(), 1);
+  // One frame saw the patch (tests/api/map_fixture.cpp): every vote agrees, weighted by the
+  // evidence of one observation.
+  ASSERT_EQ(hit["observations"].get<int>(), 1);
+  EXPECT_NEAR(hit["confidence"].get<double>(), 1.0 / (1.0 + kConfidencePseudoObservations), 1e-6);
 }
 
 TEST_F(EndpointsTest, NearestHonoursKDistanceInnerNodesAndWgs84) {

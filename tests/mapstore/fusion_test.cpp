@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numeric>
 #include <vector>
@@ -138,6 +139,26 @@ TEST(Fusion, CoveredProbabilitySumsLeavesUnderANode) {
   const ClassId wall = *cs.find("wall");
   EXPECT_NEAR(coveredProbability(b, cs, wall), 0.6, 0.03);
   EXPECT_NEAR(coveredProbability(b, cs, ClassId(0)), 0.4, 0.03);
+}
+
+TEST(Fusion, ConfidenceGrowsWithAgreeingFramesAndFallsWithDisagreeingOnes) {
+  const ClassSet& cs = ClassSet::defaultSet();
+  const std::size_t k = cs.numLeaves();
+  FusionParams params;  // the default rule: the vote
+  ClassBelief b;
+  EXPECT_EQ(fusedConfidence(b, cs, ClassId(1)), 0.0);  // never seen
+  std::vector<double> seen;
+  for (int n = 1; n <= 4; ++n) {
+    fuse(params, peaked(k, 1, 0.9f), b);
+    seen.push_back(fusedConfidence(b, cs, ClassId(1)));
+    EXPECT_NEAR(seen.back(), n / (n + kConfidencePseudoObservations), 0.01) << n;  // every vote agrees
+  }
+  EXPECT_TRUE(std::is_sorted(seen.begin(), seen.end()));
+  EXPECT_LT(seen.front(), 0.75);  // once seen is not sure
+  fuse(params, peaked(k, 3, 0.9f), b);  // a fifth frame disagrees
+  EXPECT_LT(fusedConfidence(b, cs, ClassId(1)), seen.back());
+  EXPECT_NEAR(fusedConfidence(b, cs, ClassId(1)), 0.8 * 5 / (5 + kConfidencePseudoObservations), 0.02);
+  EXPECT_NEAR(evidenceWeight(b), 5 / (5 + kConfidencePseudoObservations), 1e-12);
 }
 
 TEST(Fusion, ParsesRuleNamesAndRejectsOthers) {
