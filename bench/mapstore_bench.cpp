@@ -237,7 +237,8 @@ struct Latency {
 };
 
 /// Random nearest-pavement queries along the drive: at least `n`, and until `more()` is false.
-Latency nearestLatency(const SemanticMap& map, int n, std::uint32_t seed, const std::function<bool()>& more = {}) {
+Latency nearestLatency(const SemanticMap& map, int n, std::uint32_t seed, const std::function<bool()>& more = {},
+                       double min_patch_m2 = 0.0) {
   const ClassId pavement = *map.classes().find("pavement");
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> along(0.0, 1000.0), across(-3.5, 3.5);
@@ -246,6 +247,7 @@ Latency nearestLatency(const SemanticMap& map, int n, std::uint32_t seed, const 
     NearestQuery nq;
     nq.at_enu = Eigen::Vector3d(along(rng), across(rng), 0.5);
     nq.cls = pavement;
+    nq.min_patch_m2 = min_patch_m2;
     const auto a = std::chrono::steady_clock::now();
     const auto hits = map.nearest(nq);
     ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count());
@@ -286,6 +288,10 @@ void reportOneKilometre() {
   const Latency idle = nearestLatency(*map, 2000, 7);
   std::cout << "[1 km] nearest pavement, 2000 random queries on the drive: median " << idle.median_ms << " ms, p99 "
             << idle.p99_ms << " ms, max " << idle.max_ms << " ms\n";
+  const Latency patch = nearestLatency(*map, 2000, 7, {}, kDefaultMinPatchM2);
+  std::cout << "[1 km] the same queries with the API's default minimum patch (" << kDefaultMinPatchM2 << " m²): median "
+            << patch.median_ms << " ms, p99 " << patch.p99_ms << " ms, max " << patch.max_ms << " ms (median ratio "
+            << patch.median_ms / idle.median_ms << ")\n";
   // The same queries while a second run of the drive is fused on another thread.
   std::atomic<bool> stop{false};
   std::atomic<int> fused{0};

@@ -11,7 +11,7 @@ struct NamedSet {
 };
 
 // Table 3's names as the CLI and the model file spell them.
-constexpr std::array<NamedSet, 8> kSets{{
+constexpr std::array<NamedSet, 7> kSets{{
     {FeatureSetKind::kMinimal, "minimal"},
     {FeatureSetKind::kIcra07, "icra07"},
     {FeatureSetKind::kExtGeom, "extgeom"},
@@ -19,7 +19,6 @@ constexpr std::array<NamedSet, 8> kSets{{
     {FeatureSetKind::kExtGeomRemission, "extgeom-remission"},
     {FeatureSetKind::kExtGeomHog, "extgeom-hog"},
     {FeatureSetKind::kExtGeomHogRemission, "extgeom-hog-remission"},
-    {FeatureSetKind::kExtGeomHogRemissionLateral, "extgeom-hog-remission-lateral"},
 }};
 
 void appendRange(std::vector<int>& cols, int first, int count) {
@@ -44,8 +43,7 @@ TextureDescriptor FeatureSpec::descriptor() const {
   switch (kind) {
     case FeatureSetKind::kExtGeomTexture: return TextureDescriptor::kSift;
     case FeatureSetKind::kExtGeomHog:
-    case FeatureSetKind::kExtGeomHogRemission:
-    case FeatureSetKind::kExtGeomHogRemissionLateral: return TextureDescriptor::kGradientHistogram;
+    case FeatureSetKind::kExtGeomHogRemission: return TextureDescriptor::kGradientHistogram;
     default: return TextureDescriptor::kNone;
   }
 }
@@ -53,8 +51,7 @@ TextureDescriptor FeatureSpec::descriptor() const {
 std::vector<int> FeatureSpec::columns() const {
   using namespace feature_col;
   const bool ext_geometry = kind != FeatureSetKind::kMinimal && kind != FeatureSetKind::kIcra07;
-  const bool lateral = kind == FeatureSetKind::kExtGeomHogRemissionLateral;
-  const bool remission = kind == FeatureSetKind::kExtGeomRemission || kind == FeatureSetKind::kExtGeomHogRemission || lateral;
+  const bool remission = kind == FeatureSetKind::kExtGeomRemission || kind == FeatureSetKind::kExtGeomHogRemission;
   // Ascending column order, so every set is a sub-sequence of the full record.
   std::vector<int> cols{kNormalCos};
   if (ext_geometry) cols.insert(cols.end(), {kPlaneFit, kPatchSize, kHeight});
@@ -64,7 +61,6 @@ std::vector<int> FeatureSpec::columns() const {
   if (kind == FeatureSetKind::kIcra07) cols.insert(cols.end(), {kHueStd, kSatStd});
   if (descriptor() != TextureDescriptor::kNone) appendRange(cols, kDescriptor, kDescriptorDims);
   if (remission) cols.push_back(kRemission);
-  if (lateral) cols.push_back(kLateral);
   return cols;
 }
 

@@ -5,7 +5,6 @@
 // Keeping one layout lets one extraction serve every feature set, and lets the model file
 // name its feature set instead of storing column lists.
 #include <Eigen/Core>
-#include <cmath>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -30,18 +29,11 @@ inline constexpr int kDescriptorDims = 32;
 /// Lidar remission (intensity) of the point, [0,1] (not in the paper: Table 3 has no laser
 /// intensity; `extgeom-remission` adds it to the geometry the scan alone gives).
 inline constexpr int kRemission = kDescriptor + kDescriptorDims;
-/// Lateral offset of the point from the sensor's forward (x) axis, |y| in the lidar frame [m],
-/// clipped to [0, kLateralMax_m] (not in the paper: the 3-D counterpart of its image position,
-/// which tells road from pavement beside it on a vehicle; `...-lateral` feature sets).
-inline constexpr int kLateral = kRemission + 1;
-inline constexpr float kLateralMax_m = 20.0f;
-inline constexpr int kFullDims = kLateral + 1;
+inline constexpr int kFullDims = kRemission + 1;
 inline constexpr int kBins = 15;
 }  // namespace feature_col
 
-enum class FeatureSetKind {
-  kMinimal, kIcra07, kExtGeom, kExtGeomTexture, kExtGeomRemission, kExtGeomHog, kExtGeomHogRemission, kExtGeomHogRemissionLateral
-};
+enum class FeatureSetKind { kMinimal, kIcra07, kExtGeom, kExtGeomTexture, kExtGeomRemission, kExtGeomHog, kExtGeomHogRemission };
 
 /// The texture descriptor a feature set uses (appearance.hpp): SIFT (features2d), or semmap's
 /// gradient-orientation histogram in the same 2×2×8 layout from integral images, whose cost
@@ -51,8 +43,7 @@ enum class TextureDescriptor : std::uint8_t { kNone, kSift, kGradientHistogram }
 /// A feature set of Table 3: minimal (33 dims), icra07 (35), extgeom (36),
 /// extgeom-texture (36 + 32 SIFT descriptor dims); and semmap's, not the paper's:
 /// extgeom-remission (37: extgeom + lidar remission), extgeom-hog (36 + 32 gradient-histogram
-/// dims), extgeom-hog-remission (69: both) and extgeom-hog-remission-lateral (70: + the lateral
-/// offset).
+/// dims) and extgeom-hog-remission (69: both).
 struct FeatureSpec {
   FeatureSetKind kind = FeatureSetKind::kExtGeom;
 
@@ -63,21 +54,12 @@ struct FeatureSpec {
   int dims() const { return static_cast<int>(columns().size()); }
   TextureDescriptor descriptor() const;
   /// Columns that need the image (appearance + image position).
-  static bool isAppearanceColumn(int col) {
-    return col >= feature_col::kImageX && col != feature_col::kRemission && col != feature_col::kLateral;
-  }
+  static bool isAppearanceColumn(int col) { return col >= feature_col::kImageX && col != feature_col::kRemission; }
 };
 
 /// The remission column's value for a lidar intensity: clamped to [0,1], 0 when not finite.
 inline float remissionFeature(float intensity) {
   return intensity >= 0.0f ? (intensity <= 1.0f ? intensity : 1.0f) : 0.0f;  // NaN → 0
-}
-
-/// The lateral column's value for a lidar-frame y [m]: |y| clipped to [0, kLateralMax_m], 0 for NaN.
-inline float lateralFeature(float y_m) {
-  const float a = std::fabs(y_m);
-  if (a <= feature_col::kLateralMax_m) return a;
-  return std::isnan(a) ? 0.0f : feature_col::kLateralMax_m;  // NaN → 0, as remissionFeature
 }
 
 /// Row-major N × kFullDims.

@@ -204,8 +204,6 @@ FeatureMatrix featuresOfVoters(const Frame& frame, const Cloud& cloud, const App
     full.row(static_cast<Eigen::Index>(k)).head(poi_geometry.cols()) = poi_geometry.row(voters[k]);
     full(static_cast<Eigen::Index>(k), feature_col::kRemission) =
         remissionFeature(cloud.points(static_cast<Eigen::Index>(poi.index[voters[k]]), 3));
-    full(static_cast<Eigen::Index>(k), feature_col::kLateral) =
-        lateralFeature(cloud.points(static_cast<Eigen::Index>(poi.index[voters[k]]), 1));
     uv[k] = poi.uv_px[voters[k]];
     depth[k] = poi.depth_m[voters[k]];
   }

@@ -171,7 +171,7 @@ bool validateContents(const ModelContents& m, std::string* why) {
   if (!std::isnan(sg.training_accuracy) && !(sg.training_accuracy >= 0 && sg.training_accuracy <= 1))
     return (*why = "segmentation training accuracy outside [0, 1]", false);
   const auto kind = static_cast<int>(m.features.kind);
-  if (kind < 0 || kind > static_cast<int>(FeatureSetKind::kExtGeomHogRemissionLateral)) return (*why = "unknown feature set", false);
+  if (kind < 0 || kind > static_cast<int>(FeatureSetKind::kExtGeomHogRemission)) return (*why = "unknown feature set", false);
   if (m.experts.size() > kMaxExperts) return (*why = "too many experts", false);
   for (std::size_t i = 0; i < m.experts.size(); ++i) {
     std::string inner;
@@ -416,7 +416,7 @@ ModelContents decodePayload(std::string_view payload, const std::string& source,
     m.classes = ClassSet::parse(classes, source + " (class set)");
   }
   const std::uint8_t kind = r.u8("feature_set");
-  if (kind > static_cast<std::uint8_t>(FeatureSetKind::kExtGeomHogRemissionLateral)) r.fail("feature_set " + std::to_string(kind) + " unknown");
+  if (kind > static_cast<std::uint8_t>(FeatureSetKind::kExtGeomHogRemission)) r.fail("feature_set " + std::to_string(kind) + " unknown");
   m.features.kind = static_cast<FeatureSetKind>(kind);
   m.ground.max_height_m = r.f32("ground.max_height_m");
   m.ground.min_normal_cos = r.f32("ground.min_normal_cos");

@@ -639,7 +639,7 @@ void geometricFeatures(const PointMatrix& points, const PlaneSegmentation& seg, 
   assert(seg.cell_of_point.size() == seg.patch_of_point.size());
   assert(seg.fine_normal_cos.size() == seg.patch_of_point.size());
   const float h_min = static_cast<float>(options.height_min_m), h_max = static_cast<float>(options.height_max_m);
-  const bool full_record = full.cols() > kLateral;  // the full record, not columns 0..3 only
+  const bool with_remission = full.cols() > kRemission;  // the full record, not columns 0..3 only
   for (std::size_t k = 0; k < rows.size(); ++k) {
     const auto i = static_cast<Eigen::Index>(k);
     const std::size_t row = rows[k];
@@ -657,10 +657,7 @@ void geometricFeatures(const PointMatrix& points, const PlaneSegmentation& seg, 
     full(i, kPlaneFit) = v.plane_fit;
     full(i, kPatchSize) = v.patch_size;
     full(i, kHeight) = std::clamp(h, h_min, h_max);
-    if (full_record) {
-      full(i, kRemission) = remissionFeature(points(static_cast<Eigen::Index>(row), 3));
-      full(i, kLateral) = lateralFeature(points(static_cast<Eigen::Index>(row), 1));
-    }
+    if (with_remission) full(i, kRemission) = remissionFeature(points(static_cast<Eigen::Index>(row), 3));
   }
 }
 

@@ -140,7 +140,7 @@ void TrainingDataCache::put(const std::string& path, std::size_t frame, FrameTra
 }
 
 void addTrainingFlags(cli::ArgParser& p) {
-  p.option("--feature-set", "NAME", "minimal | icra07 | extgeom | extgeom-texture (Table 3; SIFT) | extgeom-remission (+ lidar remission) | extgeom-hog (extgeom + gradient histogram) | extgeom-hog-remission (both) | extgeom-hog-remission-lateral (+ |y| offset from the sensor's axis)", std::string("extgeom"))
+  p.option("--feature-set", "NAME", "minimal | icra07 | extgeom | extgeom-texture (Table 3; SIFT) | extgeom-remission (+ lidar remission) | extgeom-hog (extgeom + gradient histogram) | extgeom-hog-remission (both)", std::string("extgeom"))
       .option("--per-class", "N", "training data per class and classifier (paper: 8000)", std::string("8000"))
       .option("--calib-per-class", "N", "Platt calibration hold-out per class (paper: 2000)", std::string("2000"))
       .option("--min-samples", "N", "classes with fewer samples in an expert's data are not its targets", std::string("100"))
@@ -160,7 +160,7 @@ void addTrainingFlags(cli::ArgParser& p) {
 
 TrainingRun trainingRunFromFlags(const cli::ArgParser& p) {
   const auto spec = FeatureSpec::fromName(p.get("--feature-set"));
-  if (!spec) throw cli::UsageError("unknown --feature-set '" + p.get("--feature-set") + "' (minimal, icra07, extgeom, extgeom-texture, extgeom-remission, extgeom-hog, extgeom-hog-remission, extgeom-hog-remission-lateral)");
+  if (!spec) throw cli::UsageError("unknown --feature-set '" + p.get("--feature-set") + "' (minimal, icra07, extgeom, extgeom-texture, extgeom-remission, extgeom-hog, extgeom-hog-remission)");
   const std::string grid = p.get("--grid");
   if (grid != "quick" && grid != "paper") throw cli::UsageError("--grid must be quick or paper");
   TrainingRun run;

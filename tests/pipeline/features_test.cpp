@@ -20,12 +20,11 @@ TEST(FeatureSpec, DimensionsOfTableThree) {
   EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomRemission}.dims(), 37);  // semmap's: extgeom + remission
   EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomHog}.dims(), 36 + kDescriptorDims);
   EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomHogRemission}.dims(), 37 + kDescriptorDims);
-  EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomHogRemissionLateral}.dims(), 38 + kDescriptorDims);
 }
 
 TEST(FeatureSpec, NamesRoundTrip) {
   for (const char* name : {"minimal", "icra07", "extgeom", "extgeom-texture", "extgeom-remission", "extgeom-hog",
-                           "extgeom-hog-remission", "extgeom-hog-remission-lateral"}) {
+                           "extgeom-hog-remission"}) {
     const auto spec = FeatureSpec::fromName(name);
     ASSERT_TRUE(spec.has_value()) << name;
     EXPECT_EQ(spec->name(), name);
@@ -38,7 +37,7 @@ TEST(FeatureSpec, NamesRoundTrip) {
 TEST(FeatureSpec, ColumnsAreDistinctAscendingAndInRange) {
   for (const auto kind : {FeatureSetKind::kMinimal, FeatureSetKind::kIcra07, FeatureSetKind::kExtGeom,
                           FeatureSetKind::kExtGeomTexture, FeatureSetKind::kExtGeomRemission, FeatureSetKind::kExtGeomHog,
-                          FeatureSetKind::kExtGeomHogRemission, FeatureSetKind::kExtGeomHogRemissionLateral}) {
+                          FeatureSetKind::kExtGeomHogRemission}) {
     const auto cols = FeatureSpec{kind}.columns();
     EXPECT_TRUE(std::is_sorted(cols.begin(), cols.end()));
     EXPECT_EQ(std::set<int>(cols.begin(), cols.end()).size(), cols.size());
@@ -83,11 +82,6 @@ TEST(FeatureSpec, SetsContainWhatTableThreeSays) {
   hog_remission.push_back(kRemission);
   EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomHogRemission}.columns(), hog_remission);
   EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomHog}.columns(), FeatureSpec{FeatureSetKind::kExtGeomTexture}.columns());
-  // extgeom-hog-remission-lateral: those plus the lateral offset, which no other set has.
-  std::vector<int> lateral = hog_remission;
-  lateral.push_back(kLateral);
-  EXPECT_EQ(FeatureSpec{FeatureSetKind::kExtGeomHogRemissionLateral}.columns(), lateral);
-  EXPECT_FALSE(has(FeatureSetKind::kExtGeomHogRemission, kLateral));
 }
 
 TEST(FeatureSpec, AppearanceColumnsStartAtImagePosition) {
@@ -95,15 +89,6 @@ TEST(FeatureSpec, AppearanceColumnsStartAtImagePosition) {
   EXPECT_TRUE(FeatureSpec::isAppearanceColumn(kImageX));
   EXPECT_TRUE(FeatureSpec::isAppearanceColumn(kDescriptor));
   EXPECT_FALSE(FeatureSpec::isAppearanceColumn(kRemission));  // the scan's, so the geometry expert's
-  EXPECT_FALSE(FeatureSpec::isAppearanceColumn(kLateral));
-}
-
-TEST(FeatureSpec, LateralIsTheClippedOffsetFromTheSensorsAxis) {
-  EXPECT_FLOAT_EQ(lateralFeature(3.5f), 3.5f);
-  EXPECT_FLOAT_EQ(lateralFeature(-3.5f), 3.5f);
-  EXPECT_FLOAT_EQ(lateralFeature(45.0f), kLateralMax_m);
-  EXPECT_FLOAT_EQ(lateralFeature(-std::numeric_limits<float>::infinity()), kLateralMax_m);
-  EXPECT_FLOAT_EQ(lateralFeature(std::nanf("")), 0.0f);
 }
 
 TEST(FeatureSpec, RemissionIsClampedAndNonFiniteIsZero) {

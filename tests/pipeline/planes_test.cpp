@@ -191,9 +191,6 @@ TEST(Planes, GeometricFeaturesOfFloorWallAndClutter) {
   // Appearance columns stay for the image to fill; the remission is the scan's intensity.
   EXPECT_TRUE(full.middleCols(kImageX, kRemission - kImageX).isZero());
   EXPECT_TRUE((full.col(kRemission).array() == 0.5f).all());
-  // The lateral offset is |y| of each point, clipped.
-  for (std::size_t i = 0; i < pts.size(); ++i)
-    EXPECT_FLOAT_EQ(full(static_cast<Eigen::Index>(i), kLateral), std::min(std::fabs(pts[i].y()), kLateralMax_m)) << i;
   EXPECT_TRUE(seg.ground.fitted);
 }
 
