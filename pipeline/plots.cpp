@@ -40,6 +40,17 @@ int longestText(const std::vector<std::string>& names, double scale) {
   return w;
 }
 
+/// Tick labels 0.0, 0.2, … 1.0 along both axes of a unit square drawn through `px(x, y)`.
+template <class ToPixel>
+void unitSquareTicks(cv::Mat& img, const ToPixel& px) {
+  for (int k = 0; k <= 10; k += 2) {
+    char buf[8];
+    std::snprintf(buf, sizeof buf, "%.1f", k / 10.0);
+    text(img, buf, px(k / 10.0, 0) + cv::Point(-10, 16), 0.35);
+    text(img, buf, px(0, k / 10.0) + cv::Point(-30, 4), 0.35);
+  }
+}
+
 }  // namespace
 
 cv::Mat plotConfusionMatrix(const Eigen::MatrixXd& m, const std::vector<std::string>& rows, const std::vector<std::string>& cols,
@@ -80,12 +91,7 @@ cv::Mat plotRocCurves(const std::vector<std::pair<std::string, RocCurve>>& curve
   };
   cv::rectangle(img, px(0, 1), px(1, 0), kBlack, 1);
   cv::line(img, px(0, 0), px(1, 1), kGrey, 1, cv::LINE_AA);
-  for (int k = 0; k <= 10; k += 2) {
-    char buf[8];
-    std::snprintf(buf, sizeof buf, "%.1f", k / 10.0);
-    text(img, buf, px(k / 10.0, 0) + cv::Point(-10, 16), 0.35);
-    text(img, buf, px(0, k / 10.0) + cv::Point(-30, 4), 0.35);
-  }
+  unitSquareTicks(img, px);
   text(img, "false positive rate", cv::Point(left + size / 2 - 60, top + size + 36), 0.4);
   verticalText(img, "true positive rate", cv::Point(2, top + size / 2 + 60), 0.4);
   int row = 0;
@@ -179,12 +185,7 @@ cv::Mat plotReliability(const std::vector<ReliabilityBin>& bins, const std::stri
     cv::circle(img, at, 3, cv::Scalar(40, 40, 200), cv::FILLED, cv::LINE_AA);
     last = at;
   }
-  for (int k = 0; k <= 10; k += 2) {
-    char buf[8];
-    std::snprintf(buf, sizeof buf, "%.1f", k / 10.0);
-    text(img, buf, px(k / 10.0, 0) + cv::Point(-10, 16), 0.35);
-    text(img, buf, px(0, k / 10.0) + cv::Point(-30, 4), 0.35);
-  }
+  unitSquareTicks(img, px);
   text(img, "reported confidence", cv::Point(left + size / 2 - 70, top + size + 34), 0.4);
   verticalText(img, "share right", cv::Point(4, top + size / 2 + 40), 0.4);
   text(img, "bars: share right in the bin; red: share right at confidence >= the bin's edge", cv::Point(8, img.rows - 8), 0.35);

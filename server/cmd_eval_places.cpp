@@ -168,7 +168,7 @@ int runEvalPlaces(const std::vector<std::string>& raw_args) {
       .option("--min-support", "N", "a place's precision / recall of a class counts towards the worst place with at least N points predicted / labelled", std::string("500"))
       .option("--per-segment", "N", "as semmap eval: classify at most N points per image segment, the vote labels the rest (0 = every point)", std::string("0"))
       .flag("--json", "print one JSON object instead of tables (docs/eval.md)")
-      .option("--out", "DIR", "also write places.png (per class: pooled bars, a dot per place), report.json and each fold's eval files in DIR/PLACE/")
+      .option("--out", "DIR", "also write places_meta.png and places_classes.png (per class: pooled bars, a dot per place), pooled/ (the eval files of the pooled report), report.json and training.log")
       .option("--save-models", "DIR", "also write each fold's model as DIR/PLACE.smm");
   addTrainingFlags(p);
   p.epilog("Example (SemanticKITTI's nine sequences with their images, the partial kinds as extra training data):\n"

@@ -2,7 +2,8 @@
 --
 -- SEMMAP_POINTS names a file of "x y" lines (ENU metres; run.sh samples them from the map's
 -- ground voxels); each wrk thread shuffles them with its own seed and cycles through the
--- resulting paths, asking for one of several classes with k = 1..3.
+-- resulting paths, asking for one of several classes with k = 1..3. SEMMAP_MIN_PATCH, when set,
+-- is sent as min_patch_m2 (unset: the API's default minimum patch).
 local classes = {"pavement", "tarmac", "ground", "wall", "vehicle", "foliage", "grass"}
 local paths = {}
 local next_index = 0
@@ -22,12 +23,14 @@ function init(args)
   end
   file:close()
   assert(#points > 0, "no query points")
+  local patch = os.getenv("SEMMAP_MIN_PATCH")
+  local extra = patch and ("&min_patch_m2=" .. patch) or ""
   math.randomseed(1000 + (seed or 0))
   for i = 1, 4096 do
     local p = points[math.random(#points)]
     local jitter_x, jitter_y = (math.random() - 0.5) * 6.0, (math.random() - 0.5) * 6.0
-    paths[i] = string.format("/v1/nearest?class=%s&x=%.2f&y=%.2f&z=0.5&k=%d",
-                             classes[math.random(#classes)], p[1] + jitter_x, p[2] + jitter_y, math.random(3))
+    paths[i] = string.format("/v1/nearest?class=%s&x=%.2f&y=%.2f&z=0.5&k=%d%s",
+                             classes[math.random(#classes)], p[1] + jitter_x, p[2] + jitter_y, math.random(3), extra)
   end
 end
 
