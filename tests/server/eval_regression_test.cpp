@@ -1,6 +1,6 @@
 // Accuracy regression of the shipped model: `semmap eval --json` on (1) a semmap log recorded at
 // test time from a fixed synthetic street seed, (1b) four other synthetic seeds pooled, and (2) real frames held out of training
-// (SemanticKITTI 00/000002, CamVid holdouts; skipped without ../shared), compared with baselines
+// (SemanticKITTI sequence 00, CamVid holdouts; skipped without ../shared), compared with baselines
 // committed in tests/data/baselines/. A class's precision or recall dropping by more than the
 // baseline's stated tolerance fails; improvements pass (and are printed, so the baseline can be
 // raised). Regenerate a baseline with the command stored in it.
