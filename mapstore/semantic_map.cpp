@@ -564,7 +564,7 @@ std::vector<VoxelHit> SemanticMapImpl::nearest(const NearestQuery& q) const {
   std::unordered_map<std::uint64_t, bool> memo;
   NearestQuery batch = q;
   batch.min_patch_m2 = 0;
-  batch.k = std::max(q.k, 16);
+  // Most queries: the nearest voxels already lie in a large patch.
   while (true) {
     const std::vector<VoxelHit> hits = nearestVoxels(batch);
     std::vector<VoxelHit> kept;
@@ -599,14 +599,16 @@ bool SemanticMapImpl::patchCovers(const MapView& v, const VoxelIndex& start, std
   std::unordered_set<std::uint64_t> seen{VoxelGrid::pack(start)};
   bool covers = false;
   std::size_t members = 0;
+  // Labelled voxels are the surface the lidar saw, one voxel thick: their count × a voxel's face
+  // is the patch's surface area (a pavement's horizontal area, a wall's face). Voxels count when
+  // found, so a large patch is confirmed after expanding a few of them.
+  const auto enough = [&] { return static_cast<double>(visited.size()) * cell_m2 >= need_m2; };
+  covers = enough();
   while (members < visited.size() && !covers) {
-    // Labelled voxels are the surface the lidar saw, one voxel thick: their count × a voxel's
-    // face is the patch's surface area (a pavement's horizontal area, a wall's face).
-    if (static_cast<double>(++members) * cell_m2 >= need_m2) covers = true;
-    const VoxelIndex g = visited[members - 1];
+    const VoxelIndex g = visited[members++];
     for (int dx = -1; dx <= 1 && !covers; ++dx)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dz = -1; dz <= 1; ++dz) {
+      for (int dy = -1; dy <= 1 && !covers; ++dy)
+        for (int dz = -1; dz <= 1 && !covers; ++dz) {
           const VoxelIndex n = g + VoxelIndex(dx, dy, dz);
           const std::uint64_t code = VoxelGrid::pack(n);
           if (!seen.insert(code).second) continue;
@@ -617,6 +619,7 @@ bool SemanticMapImpl::patchCovers(const MapView& v, const VoxelIndex& start, std
           }
           if (!member(n)) continue;
           visited.push_back(n);
+          covers = enough();
         }
   }
   // Every visited voxel is connected to the start: a patch that covers the area does so for each

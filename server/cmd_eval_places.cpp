@@ -204,6 +204,11 @@ int runEvalPlaces(const std::vector<std::string>& raw_args) {
     for (const Place& place : places)
       if (selectionsOverlap(DataSelection::parse(held_out), place.selection))
         throw cli::UsageError("--pooling-data " + held_out + " overlaps place " + place.name + ": the weight would be chosen on a scored place");
+  for (const auto* every_fold : {&also_train, &supplements})
+    for (const auto& argument : *every_fold)
+      for (const Place& place : places)
+        if (selectionsOverlap(DataSelection::parse(argument), place.selection))
+          throw cli::UsageError(argument + " overlaps place " + place.name + ": every fold trains on it, so the place would be scored by a model that saw it");
   const auto out_dir = p.maybe("--out");
   const auto models_dir = p.maybe("--save-models");
   if (out_dir) std::filesystem::create_directories(*out_dir);

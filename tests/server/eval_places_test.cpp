@@ -160,6 +160,12 @@ TEST(EvalPlaces, UsageErrors) {
             2)
       << out;
   EXPECT_NE(out.find("overlaps place"), std::string::npos) << out;
+  EXPECT_EQ(test::runSemmap("eval-places --data " + shellQuote(sim(61)) + " --data " + shellQuote(sim(62)) + " --also-train " +
+                                shellQuote(sim(61)) + kTraining,
+                            &out),
+            2)
+      << out;
+  EXPECT_NE(out.find("every fold trains on it"), std::string::npos) << out;
   EXPECT_EQ(test::runSemmap("eval-places --data " + shellQuote(sim(61)) + " --data " + shellQuote(sim(62)) + " --vote-segment 0,50", &out), 2)
       << out;
   EXPECT_EQ(test::runSemmap("eval-places --data " + shellQuote(sim(61)) + " --data " + shellQuote(sim(62)) + " --folds nowhere", &out), 2)
