@@ -95,7 +95,7 @@ Reply Endpoints::nearest(const Params& params) const {
   nq.k = static_cast<int>(q.integer("k", 1, limits_.max_k).value_or(1));
   nq.max_distance_m = q.number("max_distance_m", {1e-3, limits_.max_distance_m}).value_or(50.0);
   nq.min_confidence = q.number("min_confidence", {0.0, 1.0}).value_or(0.0);
-  nq.min_patch_m2 = q.number("min_patch_m2", {0.0, 10000.0}).value_or(kDefaultMinPatchM2);
+  nq.min_patch_m2 = q.number("min_patch_m2", {0.0, kMaxMinPatchM2}).value_or(kDefaultMinPatchM2);
   q.rejectUnread();
 
   const auto hits = fromStore([&] { return map_.nearest(nq); });

@@ -127,8 +127,9 @@ paths:
           in: query
           description: |
             A place to go to, not a stray voxel: only voxels whose patch (the 26-connected voxels of
-            the class around it) covers at least this horizontal area [m²]. 0 = any voxel.
-          schema: {type: number, minimum: 0, maximum: 10000, default: 1}
+            the class around it) covers at least this surface [m²]. 0 = any voxel. Planners should
+            ask 1 (docs/map.md: far more answers right); a query with it costs ~34× one without.
+          schema: {type: number, minimum: 0, maximum: 100, default: 0}
       responses:
         '200':
           description: Nearest voxels, closest first (empty when none within max_distance_m).

@@ -553,8 +553,8 @@ VoxelHit SemanticMapImpl::hitOf(const VoxelIndex& index, const ClassBelief& beli
 }
 
 std::vector<VoxelHit> SemanticMapImpl::nearest(const NearestQuery& q) const {
-  if (!(q.min_patch_m2 >= 0 && q.min_patch_m2 <= 10000))
-    throw Error(ErrorKind::kInvalidArgument, "min_patch_m2", "must be in [0, 10000]");
+  if (!(q.min_patch_m2 >= 0 && q.min_patch_m2 <= kMaxMinPatchM2))
+    throw Error(ErrorKind::kInvalidArgument, "min_patch_m2", "must be in [0, " + std::to_string(static_cast<int>(kMaxMinPatchM2)) + "]");
   if (q.min_patch_m2 == 0) return nearestVoxels(q);
   // The nearest voxels in growing batches, each kept when its patch is large enough; a batch
   // shorter than asked for means no voxel of the class is left within max_distance_m.

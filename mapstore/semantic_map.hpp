@@ -100,9 +100,13 @@ struct VoxelHit {
   double distance_m = 0;  // from the query point (0 for box queries without a radius)
 };
 
-/// The minimum patch that `semmap query nearest` and `GET /v1/nearest` ask for unless told
-/// otherwise [m²] (docs/map.md, "Answers a planner can use": measured on maps of training places).
-inline constexpr double kDefaultMinPatchM2 = 1.0;
+/// The minimum patch that `semmap query nearest`, `GET /v1/nearest` and `semmap eval-map` ask for
+/// unless told otherwise [m²]: any voxel. A planner that wants a place to go to asks for 1 m²
+/// (far more answers right, docs/map.md "Answers a planner can use"); it is not the default
+/// because the patch search costs ~34× a plain query, which on 2 cores starves live mapping.
+inline constexpr double kDefaultMinPatchM2 = 0.0;
+/// The largest minimum patch a query may ask for [m²] (bounds the search's work).
+inline constexpr double kMaxMinPatchM2 = 100.0;
 
 struct NearestQuery {
   Eigen::Vector3d at_enu = Eigen::Vector3d::Zero();
@@ -112,7 +116,8 @@ struct NearestQuery {
   double min_confidence = 0.0;
   /// A place to go to, not a stray voxel: only voxels whose patch — the 26-connected voxels of
   /// the class around it — covers at least this surface area [m²] (its voxels × resolution²:
-  /// labelled voxels are the one-voxel-thick surface the lidar saw). 0 = any voxel. In [0, 10000].
+  /// labelled voxels are the one-voxel-thick surface the lidar saw). 0 = any voxel. In
+  /// [0, kMaxMinPatchM2].
   double min_patch_m2 = 0.0;
 };
 

@@ -67,7 +67,7 @@ int runQuery(const std::vector<std::string>& argv) {
       .option("--k", "K", "nearest: how many voxels", "1")
       .option("--max-distance-m", "D", "nearest: search radius [m]", "50")
       .option("--min-confidence", "P", "nearest / box: minimum fused confidence", "0")
-      .option("--min-patch", "M2", "nearest: only voxels whose connected patch of the class covers at least this area [m²] (0 = any voxel)",
+      .option("--min-patch", "M2", "nearest: only voxels whose connected patch of the class covers at least this area [m², ≤ 100] (0 = any voxel; planners: 1)",
               defaultMinPatch())
       .option("--radius-m", "R", "describe / radius: radius of the place [m]", "5")
       .option("--min-fraction", "F", "describe: name classes covering at least this fraction", "0.1")

@@ -132,7 +132,7 @@ TEST_F(EndpointsTest, NearestRefusesBadParameters) {
   expectInvalid([&] { endpoints_.nearest({{"class", "tarmac"}, {"x", "0"}, {"y", "0"}, {"min_confidence", "1.5"}}); },
                 "min_confidence");
   expectInvalid([&] { endpoints_.nearest({{"class", "tarmac"}, {"x", "0"}, {"y", "0"}, {"min_patch_m2", "-1"}}); }, "min_patch_m2");
-  expectInvalid([&] { endpoints_.nearest({{"class", "tarmac"}, {"x", "0"}, {"y", "0"}, {"min_patch_m2", "1e9"}}); }, "min_patch_m2");
+  expectInvalid([&] { endpoints_.nearest({{"class", "tarmac"}, {"x", "0"}, {"y", "0"}, {"min_patch_m2", "101"}}); }, "min_patch_m2");
   expectInvalid([&] { endpoints_.nearest({{"class", "tarmac"}, {"x", "0"}, {"y", "0"}, {"lat", "51"}}); }, "lat");
   expectInvalid([&] { endpoints_.nearest({{"class", "tarmac"}, {"x", "0"}, {"y", "0"}, {"radius", "3"}}); }, "radius");
 }

@@ -296,6 +296,8 @@ TEST(SemanticMap, NearestWithAMinimumPatchSkipsStrayVoxels) {
   EXPECT_TRUE(map->nearest(q).empty());
   q.min_patch_m2 = -1.0;
   EXPECT_THROW(map->nearest(q), Error);
+  q.min_patch_m2 = kMaxMinPatchM2 + 1.0;  // bounds the search's work
+  EXPECT_THROW(map->nearest(q), Error);
   q.min_patch_m2 = std::numeric_limits<double>::quiet_NaN();
   EXPECT_THROW(map->nearest(q), Error);
 }
