@@ -288,8 +288,9 @@ void reportOneKilometre() {
   const Latency idle = nearestLatency(*map, 2000, 7);
   std::cout << "[1 km] nearest pavement, 2000 random queries on the drive: median " << idle.median_ms << " ms, p99 "
             << idle.p99_ms << " ms, max " << idle.max_ms << " ms\n";
-  const Latency patch = nearestLatency(*map, 2000, 7, {}, kDefaultMinPatchM2);
-  std::cout << "[1 km] the same queries with the API's default minimum patch (" << kDefaultMinPatchM2 << " m²): median "
+  constexpr double kPlannerPatchM2 = 1.0;  // what docs/map.md recommends planners ask for
+  const Latency patch = nearestLatency(*map, 2000, 7, {}, kPlannerPatchM2);
+  std::cout << "[1 km] the same queries with a minimum patch of " << kPlannerPatchM2 << " m²: median "
             << patch.median_ms << " ms, p99 " << patch.p99_ms << " ms, max " << patch.max_ms << " ms (median ratio "
             << patch.median_ms / idle.median_ms << ")\n";
   // The same queries while a second run of the drive is fused on another thread.
