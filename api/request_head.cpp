@@ -69,6 +69,21 @@ std::optional<HeadRejection> parseRequestLine(std::string_view line, RequestHead
   }
   if (std::find(std::begin(kMethods), std::end(kMethods), method) == std::end(kMethods))
     return reject(501, "bad_method", "method not implemented; this API serves GET, HEAD, POST and OPTIONS");
+  // httplib keeps the last '='-separated piece of a value ("class=tarmac=x=vehicle" would ask for
+  // vehicle, "x=nan=5" for 5): a value holding a raw '=' is refused (an encoded %3D stays data).
+  if (const auto q = target.find('?'); q != std::string_view::npos) {
+    std::string_view query = target.substr(q + 1);
+    while (!query.empty()) {
+      const auto amp = query.find('&');
+      const std::string_view pair = query.substr(0, amp);
+      const auto eq = pair.find('=');
+      if (eq != std::string_view::npos && pair.find('=', eq + 1) != std::string_view::npos)
+        return reject(400, "bad_query", "query parameter '" + std::string(pair.substr(0, std::min<std::size_t>(eq, 64))) +
+                                            "' has a '=' in its value (encode it as %3D)");
+      if (amp == std::string_view::npos) break;
+      query.remove_prefix(amp + 1);
+    }
+  }
   head.method = method;
   head.target = target;
   head.version = version;

@@ -138,6 +138,8 @@ INSTANTIATE_TEST_SUITE_P(
         Attack{"obs_fold", "GET /ok HTTP/1.1\r\nHost: x\r\n  folded\r\n\r\n", 400},
         Attack{"http2_preface", "PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n", 400},
         Attack{"absolute_target", "GET http://other.example/ HTTP/1.1\r\n\r\n", 400},
+        // A raw '=' inside a value: httplib would keep its last piece (tarmac=x=vehicle → vehicle).
+        Attack{"equals_in_value", "GET /ok?class=tarmac=garbage=vehicle HTTP/1.1\r\nHost: x\r\n\r\n", 400},
         Attack{"method_not_served", "PUT /ok HTTP/1.1\r\nContent-Length: 0\r\n\r\n", 501}),
     [](const ::testing::TestParamInfo<Attack>& info) { return std::string(info.param.name); });
 

@@ -68,6 +68,21 @@ TEST(CheckHead, AcceptsOrdinaryRequestsAndRebuildsThem) {
   EXPECT_EQ(c.sanitized, "GET /v1/nearest?class=tarmac&x=1&y=2 HTTP/1.1\r\nHost: localhost\r\nAccept: */*\r\n\r\n");
 }
 
+TEST(CheckHead, RefusesAQueryValueHoldingARawEquals) {
+  // httplib would keep the last piece: class=tarmac=garbage=vehicle would answer for vehicle.
+  for (const char* target : {"/v1/nearest?class=tarmac=garbage=vehicle&x=0&y=0", "/v1/nearest?class=tarmac&x=nan=5&y=0",
+                             "/v1/nearest?x==1"}) {
+    const HeadCheck c = check(std::string("GET ") + target + " HTTP/1.1\r\nHost: a\r\n\r\n");
+    ASSERT_TRUE(c.rejection) << target;
+    EXPECT_EQ(c.rejection->status, 400) << target;
+    EXPECT_EQ(c.rejection->reason, "bad_query") << target;
+  }
+  EXPECT_NE(check("GET /v1/nearest?class=tarmac=x HTTP/1.1\r\nHost: a\r\n\r\n").rejection->message.find("'class'"), std::string::npos);
+  // Encoded, flags without values, empty pairs and no query at all pass.
+  for (const char* target : {"/v1/nearest?class=tarmac%3Dx&x=0&y=0", "/v1/nearest?class=tarmac&&x=0&flag", "/v1/health", "/v1/health?"})
+    EXPECT_EQ(rejectedStatus(std::string("GET ") + target + " HTTP/1.1\r\nHost: a\r\n\r\n"), 0) << target;
+}
+
 TEST(CheckHead, PostNeedsABoundedContentLength) {
   EXPECT_EQ(rejectedStatus("POST /v1/frames HTTP/1.1\r\nHost: a\r\n\r\n"), 411);
   EXPECT_EQ(rejectedStatus("POST /v1/frames HTTP/1.1\r\nContent-Length: " + std::to_string(kLimits.max_body_bytes + 1) +
