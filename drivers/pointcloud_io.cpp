@@ -216,20 +216,68 @@ void checkPcdHeader(const std::vector<char>& head, std::uintmax_t file_size, con
   }
 }
 
-void checkPlyHeader(const std::vector<char>& head, const std::string& where) {
+/// Bytes of a PLY scalar type; 0 for a name PLY does not define.
+std::size_t plyTypeBytes(const std::string& type) {
+  static const std::map<std::string, std::size_t> kBytes = {
+      {"char", 1},   {"uchar", 1},  {"int8", 1},    {"uint8", 1},   {"short", 2},   {"ushort", 2},  {"int16", 2},
+      {"uint16", 2}, {"int", 4},    {"uint", 4},    {"int32", 4},   {"uint32", 4},  {"float", 4},   {"float32", 4},
+      {"double", 8}, {"float64", 8}};
+  const auto it = kBytes.find(type);
+  return it == kBytes.end() ? 0 : it->second;
+}
+
+/// The PLY header, checked before PCL reads the file: PCL asserts (aborts the process) on a list
+/// property in the vertex element, and allocates what the header announces before reading it.
+/// So: a known format; known property types; no list in the vertex element; and the announced
+/// records must fit in the body (binary: count × record size; ascii: at least two bytes a value).
+void checkPlyHeader(const std::vector<char>& head, std::uintmax_t file_size, const std::string& where) {
   if (head.size() < 4 || std::string(head.begin(), head.begin() + 3) != "ply")
     throw Error(ErrorKind::kCorrupt, where, "not a PLY file (no 'ply' magic)");
   const HeaderText header = readHeaderLines(head, "end_header", where);
-  bool has_format = false;
+  struct Element {
+    std::string name;
+    std::size_t count = 0, min_record_bytes = 0, values = 0;
+  };
+  std::vector<Element> elements;
+  bool has_format = false, binary = false;
   for (const std::string& line : header.lines) {
     const auto t = tokens(line);
-    if (t.size() >= 2 && t[0] == "format") {
+    if (t.empty()) continue;
+    if (t[0] == "format" && t.size() >= 2) {
       has_format = t[1] == "ascii" || t[1] == "binary_little_endian" || t[1] == "binary_big_endian";
       if (!has_format) throw Error(ErrorKind::kCorrupt, where, "PLY header: unknown format '" + t[1] + "'");
+      binary = t[1] != "ascii";
+    } else if (t[0] == "element") {
+      if (t.size() < 3) throw Error(ErrorKind::kCorrupt, where, "PLY header: 'element' needs a name and a count");
+      elements.push_back({t[1], toCount(t[2], where, "element " + t[1]), 0, 0});
+    } else if (t[0] == "property") {
+      if (elements.empty()) throw Error(ErrorKind::kCorrupt, where, "PLY header: a property before any element");
+      Element& e = elements.back();
+      if (t.size() >= 2 && t[1] == "list") {
+        if (t.size() < 5 || !plyTypeBytes(t[2]) || !plyTypeBytes(t[3]))
+          throw Error(ErrorKind::kCorrupt, where, "PLY header: malformed list property in element " + e.name);
+        if (e.name == "vertex")
+          throw Error(ErrorKind::kUnsupported, where, "PLY vertex element has a list property ('" + t[4] +
+                                                          "'): only scalar vertex properties are supported");
+        e.min_record_bytes += plyTypeBytes(t[2]);  // an empty list: its count alone
+        e.values += 1;
+      } else {
+        if (t.size() < 3 || !plyTypeBytes(t[1]))
+          throw Error(ErrorKind::kCorrupt, where, "PLY header: unknown property type in '" + line + "'");
+        e.min_record_bytes += plyTypeBytes(t[1]);
+        e.values += 1;
+      }
     }
-    if (t.size() >= 3 && t[0] == "element") toCount(t[2], where, "element " + t[1]);
   }
   if (!has_format) throw Error(ErrorKind::kCorrupt, where, "PLY header lacks its format line");
+  const std::uintmax_t body = file_size > header.body_offset ? file_size - header.body_offset : 0;
+  long double needed = 0;  // long double: counts may be announced up to 2^64
+  for (const Element& e : elements)
+    needed += static_cast<long double>(e.count) * static_cast<long double>(binary ? e.min_record_bytes : 2 * e.values);
+  if (needed > static_cast<long double>(body))
+    throw Error(ErrorKind::kCorrupt, where,
+                "PLY header announces records of at least " + std::to_string(static_cast<std::uintmax_t>(std::min<long double>(needed, 1e19L))) +
+                    " bytes but the body holds " + std::to_string(body) + " (truncated, or a false count)");
 }
 
 void checkHeader(const fs::path& path, CloudFormat format) {
@@ -243,7 +291,7 @@ void checkHeader(const fs::path& path, CloudFormat format) {
   if (format == CloudFormat::kPcd)
     checkPcdHeader(head, size, path.string());
   else
-    checkPlyHeader(head, path.string());
+    checkPlyHeader(head, size, path.string());
 }
 
 }  // namespace

@@ -78,6 +78,23 @@ TEST(PointCloudIo, MalformedClouds) {
                   "VERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\nWIDTH 1\nHEIGHT 1\n"
                   "POINTS 1\nDATA ascii\n1 2 3 100000\n");
   expectError([&] { loadPointCloud(dir / "huge.pcd"); }, ErrorKind::kCorrupt, "intensity beyond 65535");
+  // A list property in the vertex element made PCL abort the process; a false vertex count made it
+  // allocate gigabytes before failing.
+  const std::string ply = "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\n";
+  test::writeText(dir / "list.ply", ply + "property list uint int idx\nend_header\n1 2 3 1 7\n4 5 6 1 8\n");
+  expectError([&] { loadPointCloud(dir / "list.ply"); }, ErrorKind::kUnsupported, "list property ('idx')");
+  test::writeText(dir / "face-list.ply",
+                  ply + "element face 1\nproperty list uchar int vertex_indices\nend_header\n1 2 3\n4 5 6\n2 0 1\n");
+  EXPECT_EQ(loadPointCloud(dir / "face-list.ply").rows(), 2);  // lists elsewhere are fine
+  const auto fixture_bytes = test::readBytes(test::fixture("pointcloud/second.ply"));
+  std::string huge(fixture_bytes.begin(), fixture_bytes.end());
+  const std::size_t at = huge.find("element vertex 200");
+  ASSERT_NE(at, std::string::npos);
+  huge.replace(at, std::string("element vertex 200").size(), "element vertex 400000000");
+  test::writeBytes(dir / "huge.ply", std::vector<std::uint8_t>(huge.begin(), huge.end()));
+  expectError([&] { loadPointCloud(dir / "huge.ply"); }, ErrorKind::kCorrupt, "announces records of at least");
+  test::writeText(dir / "type.ply", "ply\nformat ascii 1.0\nelement vertex 1\nproperty quad x\nend_header\n1\n");
+  expectError([&] { loadPointCloud(dir / "type.ply"); }, ErrorKind::kCorrupt, "unknown property type");
   expectError([&] { loadPointCloud(dir / "missing.pcd"); }, ErrorKind::kNotFound, "missing.pcd");
   expectError([&] { loadPointCloud(dir / "cloud.xyz"); }, ErrorKind::kUnsupported, ".pcd or .ply");
 }
