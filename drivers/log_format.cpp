@@ -18,6 +18,19 @@ static_assert(std::endian::native == std::endian::little, "the semmap log codec 
 
 namespace {
 
+/// A record tag as text for messages: printable bytes as they are, others as \xNN (a corrupt
+/// tag's NUL bytes would otherwise end the message at "record '").
+std::string printableTag(const char tag[4]) {
+  static const char* kHex = "0123456789abcdef";
+  std::string out;
+  for (int i = 0; i < 4; ++i) {
+    const auto c = static_cast<unsigned char>(tag[i]);
+    if (c >= 0x20 && c < 0x7f) out += static_cast<char>(c);
+    else out += std::string("\\x") + kHex[c >> 4] + kHex[c & 15];
+  }
+  return out;
+}
+
 constexpr std::array<char, 8> kMagic = {'S', 'E', 'M', 'M', 'A', 'P', 'L', 'G'};
 // Version 1: PNG images. Version 2: header flag kRawImages may be set (images and pixel
 // labels stored as raw pixels); a PNG log is still written as version 1, which older builds read.
@@ -339,7 +352,7 @@ class LogFile {
     h.payload_offset = offset + kRecordHeaderSize;
     if (h.size > size_ - std::min(size_, h.payload_offset))
       throw Error(ErrorKind::kCorrupt, path_.string(),
-                  "record '" + std::string(h.tag, 4) + "' at byte " + std::to_string(offset) + " announces " +
+                  "record '" + printableTag(h.tag) + "' at byte " + std::to_string(offset) + " announces " +
                       std::to_string(h.size) + " bytes but the file ends first (truncated)");
     return h;
   }
@@ -349,7 +362,7 @@ class LogFile {
     readExact(h.payload_offset, payload.data(), payload.size(), "record payload");
     if (crc32(payload) != h.crc)
       throw Error(ErrorKind::kCorrupt, path_.string(),
-                  "CRC mismatch in record '" + std::string(h.tag, 4) + "' at byte " +
+                  "CRC mismatch in record '" + printableTag(h.tag) + "' at byte " +
                       std::to_string(h.payload_offset - kRecordHeaderSize) + " (corrupted log)");
     return payload;
   }
@@ -510,7 +523,7 @@ std::unique_ptr<FrameSource> openSemmapLog(const fs::path& path) {
       if (offset != file.size()) throw Error(ErrorKind::kCorrupt, path.string(), "bytes after the END record");
     } else {
       throw Error(ErrorKind::kCorrupt, path.string(),
-                  "unknown record tag at byte " + std::to_string(h.payload_offset - kRecordHeaderSize));
+                  "unknown record tag '" + printableTag(h.tag) + "' at byte " + std::to_string(h.payload_offset - kRecordHeaderSize));
     }
   }
   if (!end_count) throw Error(ErrorKind::kCorrupt, path.string(), "no END record (truncated, or the recording was interrupted)");

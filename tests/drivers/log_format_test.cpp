@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <array>
 #include <fstream>
 #include <thread>
@@ -175,6 +177,18 @@ TEST(LogFormat, CorruptLogsAreDetected) {
     b.insert(b.end(), 64, 0x55);
     const fs::path p = variant("long.semlog", b);
     expectError([&] { openSemmapLog(p); }, ErrorKind::kCorrupt, "record");
+  }
+  // The END record's tag zeroed and its size made impossible: the message names
+  // the tag's bytes and the size instead of ending at the first NUL.
+  {
+    auto b = bytes;
+    const std::string end_tag = "END ";
+    const auto at = std::find_end(b.begin(), b.end(), end_tag.begin(), end_tag.end());
+    ASSERT_NE(at, b.end());
+    std::fill(at, at + 12, std::uint8_t{0});  // tag and size
+    at[11] = 0x7f;                              // size 0x7f00000000000000
+    const fs::path p = variant("zero-tag.semlog", b);
+    expectError([&] { openSemmapLog(p); }, ErrorKind::kCorrupt, "'\\x00\\x00\\x00\\x00'");
   }
   // A flipped byte inside frame 1's payload: CRC error when (and only when) that frame is read.
   {
