@@ -1,11 +1,11 @@
-// Map store benchmarks (issue 4): integrate a KITTI-size labelled scan at 0.1 m (endpoint
+// Map store benchmarks: integrate a KITTI-size labelled scan at 0.1 m (endpoint
 // updates; free-space ray casting against stock octomap::OcTree::insertPointCloud on the same
 // points), nearest-class query latency on a 1 km synthetic drive, memory per km, and the
 // fusion report (per-class IoU, single-frame vs fused) on synthetic drives and SemanticKITTI.
 //
 // Run: build/bench/semmap_mapstore_bench [--benchmark_filter=...] [--no_reports]; the report
 // sections after the Google Benchmark table are measured in the same process.
-// BM_WriterFrameOnKilometre is the daemon writer thread's whole per-frame work (issue 5).
+// BM_WriterFrameOnKilometre is the daemon writer thread's whole per-frame work.
 #include <benchmark/benchmark.h>
 #include <octomap/OcTree.h>
 
@@ -112,7 +112,7 @@ void BM_OctomapInsertPointCloud(benchmark::State& state) {
   }
 }
 
-/// The daemon's writer thread per frame (issue 5): server/daemon.cpp's writeLoop calls only
+/// The daemon's writer thread per frame: server/daemon.cpp's writeLoop calls only
 /// SemanticMap::integrate (aggregation, SQLite commit, applying the frame to the writer's
 /// trees, patching and publishing the readers' snapshots, the periodic tile flush), with the
 /// daemon's defaults (512 MiB budget, flush every 500 frames, endpoint updates). The map

@@ -400,9 +400,8 @@ enum class SupplementUse {
   /// Only labels under a label its regular rows have (the wall materials under SemanticKITTI's
   /// `wall`), unless it has no regular rows at all. A top-level target learned from synthetic
   /// rows alone next to real ones teaches a geometry expert the domain, not the class: with
-  /// synthetic dirt path beside real pavement and grass, session 9's geometry expert called 71 %
-  /// of synthetic pavement and 57 % of synthetic grass dirt, and 9.6 % of SemanticKITTI's
-  /// pavement (models/README.md).
+  /// synthetic dirt path beside real pavement and grass, a geometry expert called 71 % of
+  /// synthetic pavement and 57 % of synthetic grass dirt, and 9.6 % of SemanticKITTI's pavement.
   kRefinementsOnly,
   kAny,
 };
@@ -601,8 +600,8 @@ bool planTargets(ExpertPlanT& plan, std::size_t expert_index, const TrainingOpti
     }
     // A side pools every label of its branch, so one class's budget would under-sample it: each
     // side takes up to per_class rows per label it holds (the calibration hold-out stays one
-    // class's; session 11: CamVid's held-out ground error 3.27 → 2.73 % voted with the fast
-    // kernel, whose reduced set is fitted at these rows; models/README.md).
+    // class's): CamVid's held-out ground error fell from 3.27 to 2.73 % voted with the fast
+    // kernel, whose reduced set is fitted at these rows.
     auto sideRows = [&](const std::vector<std::uint32_t>& rows, std::mt19937& r) {
       std::set<ClassId> labels;
       for (auto i : rows) labels.insert(d.label[i]);
