@@ -79,6 +79,9 @@ class ArgParser {
 /// first; the last one is put back for the parser's checks and --help.
 std::vector<std::string> takeRepeated(std::vector<std::string>& args, const std::string& name);
 
+/// The items of a comma-separated flag value ("a,b,,c" → a, b, c: empty items are dropped).
+std::vector<std::string> splitCommaList(const std::string& text);
+
 /// The vote-segmentation flags of `semmap eval` and `semmap label` (--segment-k K,
 /// --segment-min PX), or nullopt where absent; for LabellerOptions::overrideSegmentation.
 std::optional<double> segmentKFlag(const ArgParser& p);

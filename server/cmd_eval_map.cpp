@@ -12,9 +12,7 @@
 #include <iostream>
 #include <map>
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <random>
-#include <sstream>
 #include <string>
 #include <vector>
 
@@ -25,6 +23,7 @@
 #include "pipeline/error.hpp"
 #include "pipeline/plots.hpp"
 #include "server/cli.hpp"
+#include "server/scoring_run.hpp"
 
 namespace semmap {
 namespace {
@@ -34,14 +33,6 @@ std::unique_ptr<SemanticMap> openMap(const std::string& path) {
   MapOptions o;
   o.create_if_missing = false;
   return SemanticMap::open(path, o);
-}
-
-std::vector<std::string> splitList(const std::string& text) {
-  std::vector<std::string> out;
-  std::stringstream in(text);
-  for (std::string item; std::getline(in, item, ',');)
-    if (!item.empty()) out.push_back(item);
-  return out;
 }
 
 double quantile(std::vector<double> v, double q) {
@@ -111,7 +102,7 @@ int runEvalMap(const std::vector<std::string>& args) {
   base.min_patch_m2 = p.getDouble("--min-patch");
   std::vector<ClassAnswers> answers;
   std::vector<ClassId> asked_classes;
-  for (const std::string& name : splitList(p.get("--classes"))) {
+  for (const std::string& name : cli::splitCommaList(p.get("--classes"))) {
     const auto c = classes.find(name);
     if (!c) throw cli::UsageError("--classes: unknown class '" + name + "' (valid: " + classes.namesList() + ")");
     asked_classes.push_back(*c);
@@ -286,11 +277,9 @@ int runEvalMap(const std::vector<std::string>& args) {
     for (const ClassAnswers& a : answers) bars.emplace_back(a.name, a.share_right());
     const cv::Mat answers_png = plotBars(bars, {}, classes, "nearest CLASS: share of answers truly of the class", "share right");
     const cv::Mat reliability_png = plotReliability(bins, "voxel confidence against the truth map");
-    if (!cv::imwrite((dir / "answers.png").string(), answers_png) || !cv::imwrite((dir / "reliability.png").string(), reliability_png))
-      throw Error(ErrorKind::kIo, dir.string(), "cannot write PNG");
-    std::ofstream f(dir / "report.json");
-    f << j.dump(2) << "\n";
-    if (!f) throw Error(ErrorKind::kIo, (dir / "report.json").string(), "cannot write");
+    writePng(dir / "answers.png", answers_png);
+    writePng(dir / "reliability.png", reliability_png);
+    writeJson(dir / "report.json", j);
   }
   return 0;
 }

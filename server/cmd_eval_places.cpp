@@ -13,7 +13,6 @@
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -189,9 +188,7 @@ int runEvalPlaces(const std::vector<std::string>& raw_args) {
   const std::vector<Place> places = findPlaces(data, run.open_options);
   std::vector<std::size_t> folds;  // places scored, in place order
   if (const auto chosen = p.maybe("--folds")) {
-    std::stringstream in(*chosen);
-    std::vector<std::string> names;
-    for (std::string name; std::getline(in, name, ',');) names.push_back(name);
+    const std::vector<std::string> names = cli::splitCommaList(*chosen);
     for (std::size_t i = 0; i < places.size(); ++i)
       if (std::find(names.begin(), names.end(), places[i].name) != names.end()) folds.push_back(i);
     for (const std::string& name : names)
@@ -302,10 +299,10 @@ int runEvalPlaces(const std::vector<std::string>& raw_args) {
                                      std::pair{"places_classes.png", &EvaluationReport::voted_leaves}}) {
       const cv::Mat img = plotPlaceScores(placeScores(pooled, reports, view, min_points), classes,
                                           "voted P/R by place left out (" + std::to_string(scored.size()) + " places)");
-      if (!cv::imwrite((dir / name).string(), img)) throw Error(ErrorKind::kIo, (dir / name).string(), "cannot write PNG");
+      writePng(dir / name, img);
     }
     writeEvaluationFiles(dir / "pooled", pooled, j["pooled"], classes);
-    std::ofstream(dir / "report.json") << j.dump(2) << "\n";
+    writeJson(dir / "report.json", j);
     std::ofstream log(dir / "training.log");
     log << training_log.str();
     if (!log) throw Error(ErrorKind::kIo, (dir / "training.log").string(), "cannot write");

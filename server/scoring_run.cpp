@@ -49,11 +49,17 @@ void printMatrix(const Eigen::MatrixXd& m, const ViewReport& view, const std::st
   }
 }
 
+}  // namespace
+
 void writePng(const std::filesystem::path& path, const cv::Mat& img) {
   if (!cv::imwrite(path.string(), img)) throw Error(ErrorKind::kIo, path.string(), "cannot write PNG");
 }
 
-}  // namespace
+void writeJson(const std::filesystem::path& path, const nlohmann::json& j) {
+  std::ofstream f(path);
+  f << j.dump(2) << "\n";
+  if (!f) throw Error(ErrorKind::kIo, path.string(), "cannot write");
+}
 
 Model loadModelFile(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
@@ -196,7 +202,7 @@ void writeEvaluationFiles(const std::filesystem::path& dir, const EvaluationRepo
   std::ofstream timing(dir / "timing.csv");
   timing << "stage,mean_ms,max_ms,frames\n";
   for (const auto& t : r.timing) timing << t.stage << ',' << t.mean_ms << ',' << t.max_ms << ',' << t.frames << '\n';
-  std::ofstream(dir / "report.json") << j.dump(2) << '\n';
+  writeJson(dir / "report.json", j);
   if (!csv || !timing) throw Error(ErrorKind::kIo, dir.string(), "cannot write the CSV files");
 }
 

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 #include <ostream>
 #include <string>
 #include <vector>
@@ -50,6 +51,10 @@ void printEvaluation(const EvaluationReport& r, std::ostream& out);
 /// Confusion PNGs, roc.png / roc.csv, timing.csv and report.json (= `j`) in `dir`.
 void writeEvaluationFiles(const std::filesystem::path& dir, const EvaluationReport& r, const nlohmann::json& j,
                           const ClassSet& classes);
+
+/// `img` as a PNG / `j` as indented JSON at `path`; Error kIo naming it when it cannot be written.
+void writePng(const std::filesystem::path& path, const cv::Mat& img);
+void writeJson(const std::filesystem::path& path, const nlohmann::json& j);
 
 /// "  12.3" for a fraction 0.123; "    -" for NaN.
 std::string percent(double fraction);
