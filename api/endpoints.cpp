@@ -1,6 +1,9 @@
 #include "api/endpoints.hpp"
 
+#include <malloc.h>
+
 #include <cmath>
+#include <cstdio>
 #include <set>
 
 #include "api/export_files.hpp"
@@ -48,6 +51,12 @@ Reply errorReply(const ApiError& e, std::vector<std::pair<std::string, std::stri
 
 nlohmann::json enuJson(const Eigen::Vector3d& v) { return nlohmann::json::array({v.x(), v.y(), v.z()}); }
 
+std::string fixed(double v, int decimals) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.*f", decimals, v);
+  return buf;
+}
+
 bool startsWith(const std::string& s, const char* prefix) { return s.rfind(prefix, 0) == 0; }
 
 }  // namespace
@@ -57,13 +66,27 @@ Endpoints::Endpoints(const SemanticMap& map, FrameSink* sink, QueryLimits limits
   to_enu_ = [this](const GeoPoint& p) { return fromStore([&] { return map_.toEnu(p); }); };
 }
 
-Reply Endpoints::health(const Params& params, std::size_t queue_depth) const {
+Reply Endpoints::health(const Params& params, std::size_t queue_depth, const PipelineHealth& pipeline) const {
   QueryReader q(params);
   q.rejectUnread();
-  return json({{"status", "ok"},
-               {"version", SEMMAP_VERSION},
-               {"ingest", sink_ ? "enabled" : "disabled"},
-               {"queue_depth", queue_depth}});
+  nlohmann::json problems = nlohmann::json::array();
+  nlohmann::json out = {{"version", SEMMAP_VERSION}, {"ingest", sink_ ? "enabled" : "disabled"}, {"queue_depth", queue_depth}};
+  if (sink_) {
+    if (pipeline.recent_failures > 0)
+      problems.push_back(std::to_string(pipeline.recent_failures) + " of the last " + std::to_string(pipeline.recent_frames) +
+                         " frames could not be fused into the map; latest: " + pipeline.last_failure);
+    if (pipeline.behind)
+      problems.push_back("the pipeline falls behind its input: " + fixed(pipeline.done_per_s, 1) + " of " +
+                         fixed(pipeline.arriving_per_s, 1) + " frames/s arriving are done");
+    out["pipeline"] = {{"recent_frames", pipeline.recent_frames},
+                       {"recent_failures", pipeline.recent_failures},
+                       {"arriving_per_s", pipeline.arriving_per_s},
+                       {"done_per_s", pipeline.done_per_s},
+                       {"behind", pipeline.behind}};
+  }
+  out["status"] = problems.empty() ? "ok" : "degraded";
+  out["problems"] = std::move(problems);
+  return json(out);
 }
 
 Reply Endpoints::mapInfo(const Params& params) const {
@@ -200,10 +223,24 @@ Reply Endpoints::costmap(const Params& params) const {
     invalid("resolution_m", "the box would need " + std::to_string(static_cast<long long>(cells)) + " cells; the limit is " +
                                 std::to_string(limits_.max_costmap_cells) + " (use a coarser resolution or a smaller box)");
 
+  std::unique_lock large(large_costmap_mutex_, std::defer_lock);
+  if (cells > static_cast<double>(limits_.large_costmap_cells) && !large.try_lock()) {
+    Reply busy = errorReply(clientError(503, "busy", "another large costmap is being built; retry shortly"));
+    busy.headers.emplace_back("Retry-After", "1");
+    return busy;
+  }
+  // A large raster's memory goes back to the system when it is sent (glibc keeps freed blocks
+  // of the serving threads' arenas otherwise).
+  struct TrimAfterLarge {
+    bool large;
+    ~TrimAfterLarge() {
+      if (large) ::malloc_trim(0);
+    }
+  } trim{large.owns_lock()};
   Reply r;
   if (format == "json") {
     const Costmap map = fromStore([&] { return map_.costmap(request); });
-    r.body = dump(costmapJson(map));
+    r.body = costmapJsonText(map);
     return r;
   }
   // The image formats are the map store's costmap export (the ROS map_server files that

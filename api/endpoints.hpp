@@ -15,6 +15,7 @@
 
 #include "api/frame_codec.hpp"
 #include "api/frame_sink.hpp"
+#include "api/metrics.hpp"
 #include "api/query.hpp"
 #include "mapstore/semantic_map.hpp"
 
@@ -35,6 +36,9 @@ struct QueryLimits {
   std::size_t max_page = 10000;      // voxels: hits per page
   std::size_t default_page = 1000;
   std::size_t max_costmap_cells = 16u << 20;  // costmap: width × height
+  /// costmap: rasters above this many cells are built one at a time (503 + Retry-After while
+  /// another is): one holds ~100 MB while it is built and encoded, so concurrent ones add up.
+  std::size_t large_costmap_cells = 1u << 20;
   double min_costmap_resolution_m = 0.05;
   double max_costmap_resolution_m = 100.0;
   std::size_t max_export_bytes = 256u << 20;  // export / costmap files read into one response
@@ -48,7 +52,9 @@ class Endpoints {
   /// `sink` may be null: the server then refuses frame uploads (ingest disabled).
   Endpoints(const SemanticMap& map, FrameSink* sink, QueryLimits limits = {}, FrameLimits frame_limits = {});
 
-  Reply health(const Params& params, std::size_t queue_depth) const;
+  /// Liveness, and whether the live pipeline works: "degraded" with `problems` when recent
+  /// frames failed to fuse or the pipeline falls behind its input.
+  Reply health(const Params& params, std::size_t queue_depth, const PipelineHealth& pipeline = {}) const;
   Reply mapInfo(const Params& params) const;
   Reply classes(const Params& params) const;
   Reply nearest(const Params& params) const;
@@ -72,6 +78,7 @@ class Endpoints {
   FrameLimits frame_limits_;
   GeoToEnu to_enu_;
   mutable std::mutex export_mutex_;
+  mutable std::mutex large_costmap_mutex_;
 };
 
 /// Parses `costs=tarmac:254,pavement:0,wall:254`: class (any node) → cost 0..254. An inner

@@ -175,6 +175,10 @@ class Connection final : public httplib::Stream {
 
   bool bodyConsumed() const { return body_left_ == 0 && replay_pos_ == replay_.size(); }
   bool broken() const { return broken_; }
+  /// The body stopped arriving before its deadline (body_deadline_ or read_timeout_ms).
+  bool bodyTimedOut() const { return body_timed_out_; }
+  /// Drops a response not yet sent (httplib's answer to a body that never came).
+  void discardOutput() { out_.clear(); }
 
   bool flush() {
     if (out_.empty()) return !broken_;
@@ -200,7 +204,9 @@ class Connection final : public httplib::Stream {
     if (size == 0) return 0;
     while (pending() == 0) {
       const auto deadline = std::min(body_deadline_, Clock::now() + std::chrono::milliseconds(options_.read_timeout_ms));
-      if (waitFor(fd_, POLLIN, -1, deadline) != Wait::kReady || receive() == Received::kClosed) return -1;
+      const Wait wait = waitFor(fd_, POLLIN, -1, deadline);
+      if (wait == Wait::kTimeout) body_timed_out_ = true;  // answered 408, not httplib's 400
+      if (wait != Wait::kReady || receive() == Received::kClosed) return -1;
     }
     const std::size_t n = std::min(size, pending());
     std::memcpy(ptr, in_.data() + in_pos_, n);
@@ -273,6 +279,7 @@ class Connection final : public httplib::Stream {
   Clock::time_point body_deadline_;
   std::string out_;
   bool broken_ = false;
+  bool body_timed_out_ = false;
   std::string remote_ip_, local_ip_;
   int remote_port_ = -1, local_port_ = -1;
 };
@@ -481,6 +488,10 @@ void GuardedServer::serveConnection(socket_t sock) {
     const bool last = served + 1 >= options_.max_requests_per_connection || stopping_;
     bool client_closes = false;
     const bool ok = process_request(conn, last, client_closes, nullptr);
+    if (conn.bodyTimedOut()) {
+      conn.discardOutput();
+      return refuse(sock, {408, "body_timeout", "request body not received in time"});
+    }
     conn.flush();
     // A body the handler did not read (a 401 before reading) would be parsed as the next
     // request: close instead, but linger so that a client still sending it reads the answer.

@@ -87,7 +87,8 @@ nlohmann::json mapInfoJson(const MapInfo& info, const ClassSet& classes) {
           {"frames", info.frames},
           {"runs", runs},
           {"model_id", info.model_id},
-          {"schema_version", info.schema_version}};
+          {"schema_version", info.schema_version},
+          {"repaired", info.warnings}};
 }
 
 nlohmann::json describeJson(const PlaceDescription& place, const ClassSet& classes) {
@@ -108,6 +109,30 @@ nlohmann::json costmapJson(const Costmap& costmap) {
           {"row_order", "south_to_north"},
           {"unknown", 255},
           {"cells", costmap.cells}};
+}
+
+std::string costmapJsonText(const Costmap& costmap) {
+  Costmap head = costmap;
+  head.cells.clear();
+  std::string text = dump(costmapJson(head));
+  // Keys are sorted, so the document starts {"cells":[] ... : the cells go between the brackets.
+  const std::string key = "\"cells\":[";
+  const std::size_t at = text.find(key);
+  if (at == std::string::npos) throw std::logic_error("costmap JSON without cells");
+  std::string cells;
+  cells.reserve(costmap.cells.size() * 4);
+  char digits[4];
+  for (std::size_t i = 0; i < costmap.cells.size(); ++i) {
+    if (i) cells += ',';
+    const unsigned v = costmap.cells[i];
+    int n = 0;
+    if (v >= 100) digits[n++] = static_cast<char>('0' + v / 100);
+    if (v >= 10) digits[n++] = static_cast<char>('0' + v / 10 % 10);
+    digits[n++] = static_cast<char>('0' + v % 10);
+    cells.append(digits, static_cast<std::size_t>(n));
+  }
+  text.insert(at + key.size(), cells);
+  return text;
 }
 
 nlohmann::json frameStatusJson(const FrameStatus& status) {

@@ -33,6 +33,9 @@ nlohmann::json describeJson(const PlaceDescription& place, const ClassSet& class
 
 /// {"width","height","resolution_m","origin_enu":[x,y],"row_order":"south_to_north","cells":[...]}
 nlohmann::json costmapJson(const Costmap& costmap);
+/// The same document as dump(costmapJson(costmap)), written straight from the cells: ~4 bytes
+/// a cell instead of a 16-byte JSON value each (a 16 M-cell raster: ~60 MB, not ~800 MB).
+std::string costmapJsonText(const Costmap& costmap);
 
 /// GET /v1/frames/{id}.
 nlohmann::json frameStatusJson(const FrameStatus& status);

@@ -200,6 +200,66 @@ double processCpuSeconds() {
   return cpuSecondsOfStat(firstLine("/proc/self/stat")).value_or(std::numeric_limits<double>::quiet_NaN());
 }
 
+namespace {
+
+void dropBefore(std::deque<Metrics::Clock::time_point>& events, Metrics::Clock::time_point cutoff) {
+  while (!events.empty() && events.front() < cutoff) events.pop_front();
+}
+
+void keepRecent(std::deque<std::string>& outcomes, std::string outcome) {
+  outcomes.push_back(std::move(outcome));
+  if (outcomes.size() > Metrics::kRecentFrames) outcomes.pop_front();
+}
+
+}  // namespace
+
+void Metrics::frameInAt(Clock::time_point now) {
+  frames_in_.fetch_add(1, std::memory_order_relaxed);
+  std::lock_guard lock(mutex_);
+  if (!first_arrival_) first_arrival_ = now;
+  arrivals_.push_back(now);
+  dropBefore(arrivals_, now - kRateWindow);
+}
+
+void Metrics::frameDoneAt(Clock::time_point now, bool fused) {
+  if (fused) frames_fused_.fetch_add(1, std::memory_order_relaxed);
+  std::lock_guard lock(mutex_);
+  done_.push_back(now);
+  dropBefore(done_, now - kRateWindow);
+  keepRecent(outcomes_, "");
+}
+
+void Metrics::fusionFailed(std::string_view reason) {
+  frames_failed_.fetch_add(1, std::memory_order_relaxed);
+  std::lock_guard lock(mutex_);
+  keepRecent(outcomes_, reason.empty() ? std::string("unknown error") : std::string(reason));
+}
+
+PipelineHealth Metrics::pipelineHealthAt(Clock::time_point now) const {
+  PipelineHealth h;
+  std::lock_guard lock(mutex_);
+  h.recent_frames = outcomes_.size();
+  for (const auto& o : outcomes_)
+    if (!o.empty()) {
+      ++h.recent_failures;
+      h.last_failure = o;
+    }
+  const auto cutoff = now - kRateWindow;
+  const auto count = [&](const std::deque<Clock::time_point>& events) {
+    return static_cast<double>(std::count_if(events.begin(), events.end(), [&](auto t) { return t >= cutoff; }));
+  };
+  // Rates over the window, or over the time since the first frame while it is shorter.
+  const double span_s = first_arrival_
+                            ? std::clamp(std::chrono::duration<double>(now - *first_arrival_).count(), 1.0,
+                                         std::chrono::duration<double>(kRateWindow).count())
+                            : 1.0;
+  h.arriving_per_s = count(arrivals_) / span_s;
+  h.done_per_s = count(done_) / span_s;
+  const bool full_window = first_arrival_ && now - *first_arrival_ >= kRateWindow;
+  h.behind = full_window && h.arriving_per_s > 0 && h.done_per_s < 0.9 * h.arriving_per_s;
+  return h;
+}
+
 std::string Metrics::renderPrometheus() const {
   std::string out;
   out.reserve(8192);
@@ -224,6 +284,18 @@ std::string Metrics::renderPrometheus() const {
            "pipeline falls behind when http.min_requests_per_s is set).");
     sample(out, "semmap_http_request_rate_cap", "", cap);
   }
+  const PipelineHealth pipeline = pipelineHealth();
+  header(out, "semmap_frames_arriving_per_second", "gauge",
+         "Frames offered by the live source or over HTTP (accepted or dropped) per second, last 10 s.");
+  sample(out, "semmap_frames_arriving_per_second", "", pipeline.arriving_per_s);
+  header(out, "semmap_frames_done_per_second", "gauge",
+         "Frames fused into the map (or found already there) per second, last 10 s.");
+  sample(out, "semmap_frames_done_per_second", "", pipeline.done_per_s);
+  header(out, "semmap_pipeline_behind", "gauge",
+         "1 while frames arrive faster than the pipeline fuses them (done < 90 % of arriving over 10 s).");
+  sample(out, "semmap_pipeline_behind", "", pipeline.behind ? 1 : 0);
+  header(out, "semmap_recent_fusion_failures", "gauge", "Failed attempts among the last 32 to fuse a frame into the map.");
+  sample(out, "semmap_recent_fusion_failures", "", static_cast<double>(pipeline.recent_failures));
   header(out, "process_cpu_seconds_total", "counter", "User and system CPU time of the process.");
   sample(out, "process_cpu_seconds_total", "", processCpuSeconds());
   header(out, "semmap_thread_cpu_seconds", "gauge",

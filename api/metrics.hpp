@@ -6,10 +6,13 @@
 // short uncontended lock or touch atomics only; rendering takes a snapshot.
 #include <array>
 #include <atomic>
+#include <chrono>
 #include <cstdint>
+#include <deque>
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -53,15 +56,43 @@ std::map<std::string, double> threadCpuSecondsByName();
 /// CPU time [s] of the whole process, exited threads included; NaN where it cannot be read.
 double processCpuSeconds();
 
+/// What /v1/health and /metrics say about the live pipeline: how the last
+/// Metrics::kRecentFrames attempts to fuse a frame into the map ended, and how fast frames
+/// arrive and are done over the last Metrics::kRateWindow.
+struct PipelineHealth {
+  std::size_t recent_frames = 0;    ///< fusion attempts among the last kRecentFrames
+  std::size_t recent_failures = 0;  ///< of which failed
+  std::string last_failure;         ///< the latest failure in that window ("" when none)
+  double arriving_per_s = 0;        ///< frames offered (accepted or dropped) per second
+  double done_per_s = 0;            ///< frames fused, or found already in the map, per second
+  /// Frames arrive faster than they are done: over a full rate window, done < 90 % of arriving.
+  bool behind = false;
+};
+
 class Metrics {
  public:
+  using Clock = std::chrono::steady_clock;
+  static constexpr std::size_t kRecentFrames = 32;
+  static constexpr std::chrono::seconds kRateWindow{10};
+
   Metrics();
 
   // ---- ingest ----
-  void frameIn() { frames_in_.fetch_add(1, std::memory_order_relaxed); }
+  // The `...At` forms take the time of the event (tests); the others use Clock::now().
+  void frameIn() { frameInAt(Clock::now()); }
+  void frameInAt(Clock::time_point now);
   void frameLabelled() { frames_labelled_.fetch_add(1, std::memory_order_relaxed); }
-  void frameFused() { frames_fused_.fetch_add(1, std::memory_order_relaxed); }
+  /// A frame fused and committed to the map.
+  void frameFused() { frameDoneAt(Clock::now(), /*fused=*/true); }
+  /// A frame the map already holds (a resent or replayed frame).
+  void frameDuplicate() { frameDoneAt(Clock::now(), /*fused=*/false); }
+  void frameDoneAt(Clock::time_point now, bool fused);
+  /// A frame whose labelling failed (bad input).
   void frameFailed() { frames_failed_.fetch_add(1, std::memory_order_relaxed); }
+  /// A frame that could not be fused into the map (a server-side fault: disk full, I/O error).
+  void fusionFailed(std::string_view reason);
+  PipelineHealth pipelineHealth() const { return pipelineHealthAt(Clock::now()); }
+  PipelineHealth pipelineHealthAt(Clock::time_point now) const;
   /// A frame refused or discarded; `reason` is a short label value ("queue_full", "no_pose").
   void frameDropped(std::string_view reason);
   void setQueueDepth(std::size_t depth) { queue_depth_.store(depth, std::memory_order_relaxed); }
@@ -111,7 +142,10 @@ class Metrics {
   std::atomic<std::uint64_t> drift_bits_;
   std::atomic<std::uint64_t> rate_cap_bits_;
 
-  mutable std::mutex mutex_;  // guards the maps below (their values lock themselves)
+  mutable std::mutex mutex_;  // guards the members below (the maps' values lock themselves)
+  std::deque<Clock::time_point> arrivals_, done_;  // within kRateWindow of the latest event
+  std::optional<Clock::time_point> first_arrival_;
+  std::deque<std::string> outcomes_;  // last kRecentFrames fusion attempts: "" = ok, else the reason
   std::map<std::string, std::uint64_t, std::less<>> dropped_;
   std::map<std::string, std::uint64_t, std::less<>> rejected_;
   std::map<std::string, std::unique_ptr<Histogram>, std::less<>> stages_;

@@ -47,12 +47,24 @@ paths:
             application/json:
               schema:
                 type: object
-                required: [status, version, ingest, queue_depth]
+                required: [status, problems, version, ingest, queue_depth]
                 properties:
-                  status: {const: ok}
+                  status:
+                    enum: [ok, degraded]
+                    description: degraded while recent frames failed to fuse into the map or the pipeline falls behind
+                  problems: {type: array, items: {type: string}, description: one sentence per problem; empty when ok}
                   version: {type: string}
                   ingest: {enum: [enabled, disabled], description: disabled when started without a model}
                   queue_depth: {type: integer, minimum: 0}
+                  pipeline:
+                    type: object
+                    description: present with ingest enabled
+                    properties:
+                      recent_frames: {type: integer, minimum: 0, description: attempts to fuse among the last 32}
+                      recent_failures: {type: integer, minimum: 0}
+                      arriving_per_s: {type: number, description: frames offered per second, last 10 s}
+                      done_per_s: {type: number, description: frames fused (or already in the map) per second, last 10 s}
+                      behind: {type: boolean, description: done_per_s below 90 % of arriving_per_s over a full 10 s}
         '400': {$ref: '#/components/responses/BadRequest'}
 
   /v1/map:

@@ -258,6 +258,11 @@ struct ApiServer::Impl {
     http->set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
       return preRoute(req, res);
     });
+    // "100 Continue" invites the body: only a request that routing would accept gets it; any
+    // other (a wrong token, say) is answered with its refusal at once.
+    http->set_expect_100_continue_handler([this](const httplib::Request& req, httplib::Response& res) {
+      return preRoute(req, res) == httplib::Server::HandlerResponse::Handled ? res.status : 100;
+    });
     http->set_error_handler(httplib::Server::HandlerWithResponse([this](const httplib::Request&, httplib::Response& res) {
       if (!res.body.empty()) return httplib::Server::HandlerResponse::Unhandled;  // ours, already JSON
       metrics.observeRequest("(unmatched)", res.status, 0.0);
@@ -318,7 +323,7 @@ struct ApiServer::Impl {
       return endpoints.classes(r.params);
     }));
     http->Get("/v1/health", wrap("/v1/health", Access::kOpen, [this](const httplib::Request& r) {
-      return endpoints.health(r.params, metrics.queueDepth());
+      return endpoints.health(r.params, metrics.queueDepth(), metrics.pipelineHealth());
     }));
     http->Get(R"(/v1/frames/([A-Za-z0-9._:-]{1,64}))", wrap("/v1/frames/{id}", Access::kRead, [this](const httplib::Request& r) {
       return endpoints.frameStatus(r.matches[1].str());

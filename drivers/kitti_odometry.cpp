@@ -150,6 +150,7 @@ class OdometrySource final : public FrameSource {
 
   const SourceInfo& info() const override { return info_; }
   std::optional<Pose> pose(std::size_t i) const override { return entry(i).pose; }
+  std::int64_t stamp(std::size_t i) const override { return entry(i).stamp_ns; }
 
   Frame frame(std::size_t i) const override {
     const OdometryEntry& e = entry(i);
@@ -311,6 +312,10 @@ class MultiSequenceSource final : public FrameSource {
 
   const SourceInfo& info() const override { return info_; }
   std::optional<Pose> pose(std::size_t) const override { return std::nullopt; }
+  std::int64_t stamp(std::size_t i) const override {
+    const auto [s, k] = locate(i);
+    return sequences_[s]->stamp(k);
+  }
   std::string place(std::size_t i) const override { return names_[locate(i).first]; }
 
   Frame frame(std::size_t i) const override {

@@ -75,6 +75,7 @@ class KittiRawSource final : public FrameSource {
   const SourceInfo& info() const override { return info_; }
 
   std::optional<Pose> pose(std::size_t i) const override { return entry(i).pose; }
+  std::int64_t stamp(std::size_t i) const override { return entry(i).stamp_ns; }
 
   Frame frame(std::size_t i) const override {
     const RawEntry& e = entry(i);

@@ -396,17 +396,21 @@ class SemmapLogSource final : public FrameSource {
     return readFrameRecord(file, frames_[i], i, raw_images_);
   }
 
-  std::optional<Pose> pose(std::size_t i) const override {
+  std::optional<Pose> pose(std::size_t i) const override { return head(i).pose; }
+  std::int64_t stamp(std::size_t i) const override { return head(i).stamp_ns; }
+
+ private:
+  /// Frame i's stamp, pose and calibration, without decoding its image and scan.
+  Frame head(std::size_t i) const {
     requireFrameIndex(i, frames_.size(), path_.string());
     LogFile file(path_);
     const std::vector<std::uint8_t> payload = file.readPayload(frames_[i]);  // CRC-checked
     Decoder d(payload, path_.string() + " frame record " + std::to_string(i));
     Frame head;
     decodeFrameHead(d, head);
-    return head.pose;
+    return head;
   }
 
- private:
   fs::path path_;
   SourceInfo info_;
   std::vector<RecordHeader> frames_;

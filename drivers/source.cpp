@@ -47,6 +47,16 @@ std::string detectFormat(const std::string& path) {
   return {};
 }
 
+std::string sourceIdentity(const std::string& path) {
+  if (path.rfind("sim:", 0) == 0) return path;
+  std::error_code ec;
+  const fs::path canonical = fs::weakly_canonical(fs::absolute(path, ec), ec);
+  if (ec || canonical.empty()) return path;
+  std::string out = canonical.string();
+  while (out.size() > 1 && out.back() == '/') out.pop_back();
+  return out;
+}
+
 std::unique_ptr<FrameSource> openSource(const std::string& path, const OpenOptions& options) {
   if (startsWith(path, "sim:street")) return openSimStreet(path);
   if (startsWith(path, "sim:target")) return openSimTarget(path);

@@ -68,6 +68,10 @@ class FrameSource {
   /// The pose of frame i without loading its image or scan (same value as frame(i).pose).
   /// Sources override this when they can answer cheaply; the default loads the frame.
   virtual std::optional<Pose> pose(std::size_t i) const { return frame(i).pose; }
+  /// The capture time of frame i without loading it (same value as frame(i).stamp_ns). With
+  /// the source's identity (sourceIdentity) it names the frame: a map checks it before the
+  /// frame is loaded, labelled or fused again. The default loads the frame.
+  virtual std::int64_t stamp(std::size_t i) const { return frame(i).stamp_ns; }
   /// Where frame i was recorded, for sources that span several places (SourceInfo::places: a
   /// SemanticKITTI root's sequence name); empty for a source of one place.
   virtual std::string place(std::size_t) const { return {}; }
@@ -85,6 +89,12 @@ class FrameSource {
 ///   folder with calib.txt and velodyne/ or image_2/, or sequences/NN/   semantic-kitti / odometry
 ///   folder with CamVid/ or {train,val,test} + *annot             camvid
 std::unique_ptr<FrameSource> openSource(const std::string& path, const OpenOptions& options = {});
+
+/// What names the sensor a source's frames come from, so that a frame is the same frame however
+/// the source was spelt: a `sim:` URI as given, a path made absolute and canonical (symbolic
+/// links, `..` and trailing slashes resolved). With FrameSource::stamp it is a frame's identity
+/// in a map.
+std::string sourceIdentity(const std::string& path);
 
 /// Only the detection step of openSource: the format name it would use ("kitti-raw", ...), or
 /// an empty string when nothing matches. Does not validate the dataset.

@@ -8,13 +8,17 @@
 #include <unordered_set>
 
 #include "mapstore/fusion.hpp"
+#include "pipeline/crc32.hpp"
 #include "pipeline/error.hpp"
 
 namespace semmap {
 namespace {
 
 constexpr std::uint32_t kMagic = 0x56464d53;  // "SMFV"
-constexpr std::uint8_t kVersion = 1;
+// Version 2 ends with the CRC-32 of every byte before it (a flipped bit is a clear error, not a
+// phantom voxel); version 1 (no checksum) is still read.
+constexpr std::uint8_t kVersion = 2;
+constexpr std::size_t kChecksumBytes = 4;
 constexpr std::size_t kHeaderBytes = 4 + 1 + 1 + 2 + 24 + 4 + 12 + 4;
 constexpr std::size_t kVoxelBytes = 6 + 1 + 6;
 
@@ -170,15 +174,30 @@ std::vector<std::uint8_t> encode(const FrameVoxels& frame) {
       w.put(v.prob[i]);
     }
   }
+  w.put<std::uint32_t>(crc32(out));
   return out;
 }
 
 FrameVoxels decode(std::span<const std::uint8_t> blob, const std::string& where) {
-  Reader r(blob, where);
-  if (r.get<std::uint32_t>() != kMagic) throw Error(ErrorKind::kCorrupt, where, "not a semmap frame record");
-  const auto version = r.get<std::uint8_t>();
-  if (version != kVersion)
-    throw Error(ErrorKind::kUnsupported, where, "frame record version " + std::to_string(version));
+  std::span<const std::uint8_t> body = blob;
+  {
+    Reader head(blob, where);
+    if (head.get<std::uint32_t>() != kMagic) throw Error(ErrorKind::kCorrupt, where, "not a semmap frame record");
+    const auto version = head.get<std::uint8_t>();
+    if (version != 1 && version != kVersion)
+      throw Error(ErrorKind::kUnsupported, where, "frame record version " + std::to_string(version));
+    if (version >= 2) {
+      if (blob.size() < kHeaderBytes + kChecksumBytes)
+        throw Error(ErrorKind::kCorrupt, where, "frame record truncated (" + std::to_string(blob.size()) + " bytes)");
+      body = blob.first(blob.size() - kChecksumBytes);
+      Reader tail(blob.last(kChecksumBytes), where);
+      if (tail.get<std::uint32_t>() != crc32(body))
+        throw Error(ErrorKind::kCorrupt, where, "frame record checksum mismatch (the stored frame is damaged)");
+    }
+  }
+  Reader r(body, where);
+  r.get<std::uint32_t>();
+  r.get<std::uint8_t>();
   FrameVoxels f;
   f.ray_cast = r.get<std::uint8_t>() != 0;
   r.get<std::uint16_t>();

@@ -8,6 +8,7 @@
 #include <chrono>
 #include <cmath>
 #include <ctime>
+#include <deque>
 #include <mutex>
 #include <sstream>
 #include <unordered_map>
@@ -103,6 +104,7 @@ class SemanticMapImpl final : public SemanticMap {
   void flush() override;
 
   MapInfo info() const override;
+  std::vector<Eigen::AlignedBox3d> tileBounds() const override;
   bool hasFrame(std::int64_t run_id, std::int64_t stamp_ns) const override;
   std::string integrityCheck() const override;
   const ClassSet& classes() const override { return classes_; }
@@ -148,6 +150,28 @@ class SemanticMapImpl final : public SemanticMap {
   /// with every frame, so the writer recounts them there rather than keeping a running sum).
   std::atomic<std::size_t> writer_bytes_{0};
   std::size_t frames_since_flush_ = 0;
+  mutable std::mutex warnings_mutex_;
+  mutable std::deque<std::string> warnings_;  // the latest kMaxWarnings
+
+  static constexpr std::size_t kMaxWarnings = 16;
+  /// Damage found and repaired (a tree rebuilt from frames, a frame skipped, bounds reset):
+  /// told to options_.on_warning and kept for info().
+  void warn(const std::string& message) const {
+    {
+      std::lock_guard lock(warnings_mutex_);
+      warnings_.push_back(message);
+      if (warnings_.size() > kMaxWarnings) warnings_.pop_front();
+    }
+    if (options_.on_warning) options_.on_warning(message);
+  }
+  /// The bounds a stored tile may have: its x/y square, z within the lattice. Stored bounds
+  /// outside it (or not finite) are damage, never trusted.
+  Eigen::AlignedBox3d tileExtent(const TileKey& key) const {
+    const Eigen::Vector3d o = grid_.tileOrigin(key);
+    const double z = static_cast<double>(VoxelGrid::kMaxZ) * grid_.resolution_m();
+    return Eigen::AlignedBox3d(Eigen::Vector3d(o.x(), o.y(), -z),
+                               Eigen::Vector3d(o.x() + grid_.tile_size_m(), o.y() + grid_.tile_size_m(), z));
+  }
 
   std::shared_ptr<const MapView> view() const {
     std::lock_guard v(view_mutex_);
@@ -245,7 +269,16 @@ SemanticMapImpl::SemanticMapImpl(const std::string& path, const MapOptions& opti
   {
     std::lock_guard db(reader_db_mutex_);
     v->seq = store_->maxFrameSeq();
-    for (const StoredTile& t : store_->allTiles()) v->tiles[t.key] = TileEntry{t.id, t.bounds_enu, 0, nullptr};
+    for (const StoredTile& t : store_->allTiles()) {
+      const Eigen::AlignedBox3d extent = tileExtent(t.key);
+      Eigen::AlignedBox3d bounds = t.bounds_enu;
+      if (!bounds.min().allFinite() || !bounds.max().allFinite() || bounds.isEmpty() || !extent.contains(bounds)) {
+        warn(path + " tile (" + std::to_string(t.key.tx) + "," + std::to_string(t.key.ty) +
+             "): stored bounds lie outside the tile; using the tile's extent");
+        bounds = extent;
+      }
+      v->tiles[t.key] = TileEntry{t.id, bounds, 0, nullptr};
+    }
   }
   view_ = std::move(v);
 }
@@ -271,6 +304,11 @@ bool SemanticMapImpl::integrate(std::int64_t run_id, const LabelledScan& scan, c
   if (!pose.T_world_lidar.matrix().allFinite())
     throw Error(ErrorKind::kInvalidArgument, "pose.T_world_lidar", "not finite");
   const Eigen::Isometry3d T_map_lidar = geo_->T_map_lidar(pose);
+  if (VoxelIndex g; !grid_.indexOf(T_map_lidar.translation(), &g))
+    throw Error(ErrorKind::kInvalidArgument, "pose",
+                "the sensor is " + std::to_string(static_cast<long long>(T_map_lidar.translation().head<2>().norm() / 1000)) +
+                    " km from the map's origin, beyond what the map can hold (±" +
+                    std::to_string(static_cast<long long>(VoxelGrid::kMaxXY * grid_.resolution_m() / 1000)) + " km)");
   const FrameVoxels frame = aggregateScan(scan, T_map_lidar, grid_, num_classes_,
                                           {options.min_range_m, options.max_range_m, options.ray_cast_free_space});
   const std::vector<std::uint64_t> free = freeVoxels(frame, grid_.resolution_m());
@@ -413,16 +451,32 @@ std::shared_ptr<Tile> SemanticMapImpl::loadTree(const TileKey& key, std::int64_t
     }
     if (!row) return nullptr;
     auto t = std::make_shared<Tile>(row->id, key, grid_);
+    if (!from_frames && row->tree.empty() && row->applied_seq > 0) {
+      // A tree that frames were applied to cannot be empty: the blob was lost.
+      warn(where + ": tree missing though frames up to " + std::to_string(row->applied_seq) +
+           " were applied to it; rebuilt from its frames");
+      continue;
+    }
     try {
       t->restore(row->tree, where);
-    } catch (const Error&) {
+    } catch (const Error& e) {
       // The frames are the source of truth: a damaged or outdated tree is rebuilt from them.
-      if (!from_frames) continue;
+      if (!from_frames) {
+        warn(std::string(e.what()) + "; rebuilt from its frames");
+        continue;
+      }
       throw;
     }
     t->setAppliedSeq(row->applied_seq);
     for (const StoredFrame& f : replay) {
-      const FrameVoxels frame = decode(f.voxels, where + " frame " + std::to_string(f.seq));
+      FrameVoxels frame;
+      try {
+        frame = decode(f.voxels, where + " frame " + std::to_string(f.seq));
+      } catch (const Error& e) {
+        // One damaged frame costs its own observations, never the tile's other frames.
+        warn(std::string(e.what()) + "; frame left out of the tile");
+        continue;
+      }
       t->apply(frame, freeVoxels(frame, grid_.resolution_m()), fusion_, num_classes_, f.seq);
     }
     return t;
@@ -879,6 +933,14 @@ Costmap SemanticMapImpl::costmap(const CostmapRequest& req) const {
   return out;
 }
 
+std::vector<Eigen::AlignedBox3d> SemanticMapImpl::tileBounds() const {
+  const auto v = view();
+  std::vector<Eigen::AlignedBox3d> out;
+  out.reserve(v->tiles.size());
+  for (const auto& [key, entry] : v->tiles) out.push_back(entry.bounds_enu);
+  return out;
+}
+
 MapInfo SemanticMapImpl::info() const {
   MapInfo mi;
   mi.origin = options_.origin;
@@ -886,6 +948,10 @@ MapInfo SemanticMapImpl::info() const {
   mi.tile_size_m = options_.tile_size_m;
   mi.model_id = options_.model_id;
   mi.schema_version = store_->meta().schema_version;
+  {
+    std::lock_guard lock(warnings_mutex_);
+    mi.warnings.assign(warnings_.begin(), warnings_.end());
+  }
   std::vector<std::int64_t> counts(classes_.size(), 0);
   const auto v = view();
   std::vector<StoredTile> rows;

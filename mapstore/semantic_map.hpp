@@ -50,6 +50,10 @@ struct MapOptions {
   /// process's RSS: +107 MB on the 1 km map (heap and anonymous memory unchanged). 0 (default):
   /// plain reads.
   std::size_t sqlite_mmap_bytes = 0;
+  /// Told of damage the map found and repaired as it went (a tile tree rebuilt from its frames,
+  /// a damaged frame left out, impossible tile bounds reset): one sentence each, from whichever
+  /// thread found it. The latest are also in MapInfo::warnings.
+  std::function<void(const std::string&)> on_warning;
 
   /// Names the offending field in *why when invalid.
   bool isValid(std::string* why = nullptr) const;
@@ -88,6 +92,8 @@ struct MapInfo {
   std::int64_t loaded_bytes = 0;
   /// Of loaded_bytes: the trees the writer keeps for the tiles it fused into last [bytes].
   std::int64_t writer_bytes = 0;
+  /// The latest damage found and repaired since the map was opened (MapOptions::on_warning).
+  std::vector<std::string> warnings;
 };
 
 struct VoxelHit {
@@ -181,10 +187,12 @@ class SemanticMap {
 
   // ---- writing (single writer) ----
   /// The run for this source and model: an existing one (so an interrupted ingest resumes
-  /// into it) or a new one. Returns its id.
+  /// into it) or a new one. Returns its id. `source` names the sensor (drivers'
+  /// sourceIdentity): frames are identified by it and their stamp.
   virtual std::int64_t beginRun(const std::string& source, const std::string& model) = 0;
   /// Fuses one labelled scan; commits it in one transaction before returning. Returns false
-  /// (and does nothing) when this run already holds a frame with this stamp (resume).
+  /// (and does nothing) when the map already holds the frame (see hasFrame): a resumed,
+  /// repeated or re-labelled ingest of the same frames never fuses them twice.
   virtual bool integrate(std::int64_t run_id, const LabelledScan& scan, const Pose& pose,
                          const IntegrateOptions& options = {}) = 0;
   /// Deletes the run's frames and rebuilds every tile they touched from the other runs'
@@ -196,8 +204,11 @@ class SemanticMap {
 
   // ---- reading (any thread) ----
   virtual MapInfo info() const = 0;
-  /// True when the run already holds a frame with this stamp (cheap; lets a resumed ingest
-  /// skip labelling frames it already stored).
+  /// The bounds of every tile the map holds (ENU), cheap: where the map has anything.
+  virtual std::vector<Eigen::AlignedBox3d> tileBounds() const = 0;
+  /// True when the map already holds this frame: a frame with this stamp from the run's source,
+  /// under any model (the frame integrate() would refuse as a duplicate). Cheap: a resumed
+  /// ingest asks before it loads or labels a frame.
   virtual bool hasFrame(std::int64_t run_id, std::int64_t stamp_ns) const = 0;
   /// SQLite's PRAGMA integrity_check report ("ok" when sound).
   virtual std::string integrityCheck() const = 0;

@@ -2,6 +2,8 @@
 
 #include <sqlite3.h>
 
+#include <cctype>
+#include <cstdio>
 #include <filesystem>
 
 #include "pipeline/error.hpp"
@@ -110,9 +112,27 @@ Database::Database(const std::string& path, Mode mode, int busy_timeout_ms) : pa
   if (mode != Mode::kCreate && !std::filesystem::exists(path))
     throw Error(ErrorKind::kNotFound, path, "no such map file");
   int flags = SQLITE_OPEN_NOMUTEX;
-  flags |= mode == Mode::kReadOnly ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE;
+  const bool read_only = mode == Mode::kReadOnly || mode == Mode::kImmutable;
+  flags |= read_only ? SQLITE_OPEN_READONLY : SQLITE_OPEN_READWRITE;
   if (mode == Mode::kCreate) flags |= SQLITE_OPEN_CREATE;
-  const int rc = sqlite3_open_v2(path.c_str(), &db_, flags, nullptr);
+  std::string name = path;
+  if (mode == Mode::kImmutable) {
+    // file: URI with the path percent-encoded (a '?', '#' or '%' in it stays part of the path).
+    flags |= SQLITE_OPEN_URI;
+    name = "file:";
+    const std::string absolute = std::filesystem::absolute(path).string();
+    for (unsigned char c : absolute) {
+      if (std::isalnum(c) || c == '/' || c == '-' || c == '_' || c == '.' || c == '~') {
+        name += static_cast<char>(c);
+      } else {
+        char hex[4];
+        std::snprintf(hex, sizeof hex, "%%%02X", c);
+        name += hex;
+      }
+    }
+    name += "?immutable=1";
+  }
+  const int rc = sqlite3_open_v2(name.c_str(), &db_, flags, nullptr);
   if (rc != SQLITE_OK) {
     const std::string msg = db_ ? sqlite3_errmsg(db_) : sqlite3_errstr(rc);
     sqlite3_close(db_);

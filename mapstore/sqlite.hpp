@@ -67,7 +67,9 @@ class Query {
 
 class Database {
  public:
-  enum class Mode { kCreate, kReadWrite, kReadOnly };
+  /// kImmutable: read-only for a file on read-only storage (no lock, no -wal / -shm files;
+  /// SQLite's `immutable` URI parameter): the file must not change while it is open.
+  enum class Mode { kCreate, kReadWrite, kReadOnly, kImmutable };
   /// Opens `path`. kCreate creates a missing file. Applies SQLITE_DBCONFIG_DEFENSIVE, a busy
   /// timeout and extended error codes. Throws Error(kNotFound / kIo / kCorrupt).
   Database(const std::string& path, Mode mode, int busy_timeout_ms = 10000);

@@ -1,5 +1,7 @@
 #include "mapstore/store.hpp"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <filesystem>
 #include <functional>
@@ -53,6 +55,12 @@ CREATE TABLE frame_tiles(
 CREATE INDEX frame_tiles_by_frame ON frame_tiles(frame_seq);
 CREATE VIRTUAL TABLE tile_rtree USING rtree(id, min_x, max_x, min_y, max_y, min_z, max_z);
 )sql";
+
+/// A frame is its sensor (the run's source) and its stamp, whatever model labelled it: the
+/// same frames fused by another run of the same source are already in the map.
+constexpr const char* kFrameOfSameSource =
+    "SELECT 1 FROM frames WHERE stamp_ns=?2 AND run_id IN "
+    "(SELECT id FROM runs WHERE source=(SELECT source FROM runs WHERE id=?1)) LIMIT 1";
 
 using Migration = std::function<void(sql::Database&)>;
 /// migrations()[v] takes a database from schema version v to v + 1.
@@ -119,15 +127,32 @@ StoredTile tileFrom(const sql::Query& q) {
 
 }  // namespace
 
+namespace {
+
+/// A map file SQLite cannot write: the file, or its folder (where the -wal and -shm files live),
+/// is not writable — read-only media, a read-only mount or permissions.
+bool onReadOnlyStorage(const std::string& path) {
+  const std::filesystem::path folder = std::filesystem::absolute(path).parent_path();
+  return ::access(path.c_str(), W_OK) != 0 || ::access(folder.c_str(), W_OK) != 0;
+}
+
+}  // namespace
+
 MapStore::MapStore(const std::string& path, const StoredMeta* create_meta, std::size_t mmap_bytes) : path_(path) {
   const bool exists = std::filesystem::exists(path);
   if (!exists && !create_meta) throw Error(ErrorKind::kNotFound, path, "no such map file");
-  writer_ = std::make_unique<sql::Database>(path, exists ? sql::Database::Mode::kReadWrite : sql::Database::Mode::kCreate);
+  // A map on read-only storage opens for reading (immutable: no locks, no -wal / -shm files);
+  // every write is then refused with a clear error.
+  read_only_ = exists && onReadOnlyStorage(path);
+  writer_ = std::make_unique<sql::Database>(path, read_only_ ? sql::Database::Mode::kImmutable
+                                                  : exists   ? sql::Database::Mode::kReadWrite
+                                                             : sql::Database::Mode::kCreate);
   sql::Database& db = *writer_;
   const bool empty = exists ? (checkExisting(db), db.scalarInt("SELECT count(*) FROM sqlite_master") == 0) : true;
   if (empty) {
     if (!create_meta)
       throw Error(ErrorKind::kInvalidArgument, path, "empty database: creating a map needs an origin");
+    requireWritable();
     db.exec("PRAGMA journal_mode=WAL");
     initialise(db, *create_meta);
   } else {
@@ -136,7 +161,11 @@ MapStore::MapStore(const std::string& path, const StoredMeta* create_meta, std::
       throw Error(ErrorKind::kUnsupported, path,
                   "map schema version " + std::to_string(version) + " is newer than this semmap's (" +
                       std::to_string(kSchemaVersion) + ")");
-    if (db.scalarText("PRAGMA journal_mode") != "wal") db.exec("PRAGMA journal_mode=WAL");
+    if (read_only_ && version < kSchemaVersion)
+      throw Error(ErrorKind::kUnsupported, path,
+                  "map schema version " + std::to_string(version) +
+                      " needs migrating, which read-only storage does not allow: copy the map to writable storage");
+    if (!read_only_ && db.scalarText("PRAGMA journal_mode") != "wal") db.exec("PRAGMA journal_mode=WAL");
     if (version < kSchemaVersion) migrate(db, version);
   }
   db.exec("PRAGMA synchronous=NORMAL");
@@ -151,8 +180,14 @@ MapStore::MapStore(const std::string& path, const StoredMeta* create_meta, std::
   // (bench/mapstore_bench.cpp BM_WriterFrameOnKilometre: the commit's CPU per frame halves).
   if (mmap_bytes > 0) db.exec("PRAGMA mmap_size=" + std::to_string(mmap_bytes));
   readMeta(db);
-  reader_ = std::make_unique<sql::Database>(path, sql::Database::Mode::kReadWrite);
+  reader_ = std::make_unique<sql::Database>(path, read_only_ ? sql::Database::Mode::kImmutable : sql::Database::Mode::kReadWrite);
   reader_->exec("PRAGMA query_only=ON");
+}
+
+void MapStore::requireWritable() const {
+  if (read_only_)
+    throw Error(ErrorKind::kUnsupported, path_,
+                "the map is on read-only storage: it can be queried and exported, not written");
 }
 
 MapStore::~MapStore() = default;
@@ -233,6 +268,7 @@ void MapStore::readMeta(sql::Database& db) {
 
 std::int64_t MapStore::findOrCreateRun(const std::string& source, const std::string& model,
                                        const std::string& started_utc) {
+  requireWritable();
   sql::Transaction tx(*writer_);
   std::int64_t id = 0;
   {
@@ -262,10 +298,11 @@ std::optional<std::int64_t> MapStore::commitFrame(std::int64_t run_id, std::int6
                                                   const std::string& frame_id, const std::string& pose_source,
                                                   std::int64_t points, std::span<const std::uint8_t> voxels,
                                                   std::span<const TileTouch> touches) {
+  requireWritable();
   sql::Database& db = *writer_;
   sql::Transaction tx(db);
   {
-    sql::Query q(db, "SELECT 1 FROM frames WHERE run_id=? AND stamp_ns=?");
+    sql::Query q(db, kFrameOfSameSource);
     q.bind(1, run_id).bind(2, stamp_ns);
     if (q.step()) return std::nullopt;
   }
@@ -308,6 +345,7 @@ std::optional<std::int64_t> MapStore::commitFrame(std::int64_t run_id, std::int6
 
 void MapStore::writeTile(std::int64_t tile_id, std::int64_t applied_seq, std::span<const std::uint8_t> tree,
                          std::span<const std::uint8_t> stats) {
+  requireWritable();
   sql::Transaction tx(*writer_);
   sql::Query(*writer_, "UPDATE tiles SET tree=?, stats=?, applied_seq=?, version=version+1 WHERE id=?")
       .bindBlob(1, tree)
@@ -319,6 +357,7 @@ void MapStore::writeTile(std::int64_t tile_id, std::int64_t applied_seq, std::sp
 }
 
 std::vector<TileKey> MapStore::removeRun(std::int64_t run_id) {
+  requireWritable();
   sql::Database& db = *writer_;
   sql::Transaction tx(db);
   if (!runExists(run_id)) throw Error(ErrorKind::kNotFound, "run " + std::to_string(run_id), "no such run in the map");
@@ -374,7 +413,7 @@ std::vector<TileKey> MapStore::removeRun(std::int64_t run_id) {
 }
 
 bool MapStore::hasFrame(std::int64_t run_id, std::int64_t stamp_ns) {
-  sql::Query q(*reader_, "SELECT 1 FROM frames WHERE run_id=? AND stamp_ns=?");
+  sql::Query q(*reader_, kFrameOfSameSource);
   q.bind(1, run_id).bind(2, stamp_ns);
   return q.step();
 }

@@ -84,12 +84,15 @@ class MapStore {
 
   const StoredMeta& meta() const { return meta_; }
   const std::string& path() const { return path_; }
+  /// The file is on read-only storage: opened immutable, every write throws kUnsupported.
+  bool readOnly() const { return read_only_; }
 
   // ---- writer connection ----
   /// The run with this source and model (resume), or a new one.
   std::int64_t findOrCreateRun(const std::string& source, const std::string& model, const std::string& started_utc);
   /// In one transaction: the frame row, its tile rows (created or bounds extended), R*Tree and
-  /// frame_tiles. Returns the frame's seq, or nullopt when (run, stamp) is already stored.
+  /// frame_tiles. Returns the frame's seq, or nullopt when the map already holds the frame: a
+  /// frame with this stamp in any run of the same source (whatever its model).
   std::optional<std::int64_t> commitFrame(std::int64_t run_id, std::int64_t stamp_ns, const std::string& frame_id,
                                           const std::string& pose_source, std::int64_t points,
                                           std::span<const std::uint8_t> voxels, std::span<const TileTouch> touches);
@@ -105,6 +108,7 @@ class MapStore {
   bool runExists(std::int64_t run_id);
 
   // ---- reader connection (callers hold the reader lock) ----
+  /// Whether a run of `run_id`'s source holds a frame with this stamp (as commitFrame checks).
   bool hasFrame(std::int64_t run_id, std::int64_t stamp_ns);
   std::int64_t maxFrameSeq();
   std::vector<StoredRun> runs();
@@ -123,7 +127,10 @@ class MapStore {
   bool integrityOk(std::string* report = nullptr);
 
  private:
+  void requireWritable() const;
+
   std::string path_;
+  bool read_only_ = false;
   StoredMeta meta_;
   std::unique_ptr<sql::Database> writer_;
   std::unique_ptr<sql::Database> reader_;

@@ -2,7 +2,7 @@
 # Subcommands register themselves from their own cmd_*.cpp; each block below belongs to one area.
 add_library(semmap_cli_core STATIC cli.cpp)
 target_include_directories(semmap_cli_core PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(semmap_cli_core PUBLIC semmap::pipeline PRIVATE semmap_warnings)
+target_link_libraries(semmap_cli_core PUBLIC semmap::pipeline semmap::mapstore PRIVATE semmap_warnings)
 
 add_executable(semmap main.cpp)
 target_link_libraries(semmap PRIVATE semmap_cli_core semmap_warnings)

@@ -2,14 +2,31 @@
 
 #include <unistd.h>
 
-#include <chrono>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <exception>
+#include <filesystem>
 #include <iostream>
 #include <sstream>
 
+#include "mapstore/semantic_map.hpp"
+#include "pipeline/error.hpp"
+
 namespace semmap::cli {
+
+void reportMapWarnings(MapOptions& options) {
+  options.on_warning = [](const std::string& message) { std::cerr << "semmap: map: " << message << std::endl; };
+}
+
+std::unique_ptr<SemanticMap> openExistingMap(const std::string& path) {
+  if (!std::filesystem::exists(path)) throw Error(ErrorKind::kNotFound, path, "no such map");
+  MapOptions options;
+  options.create_if_missing = false;
+  reportMapWarnings(options);
+  return SemanticMap::open(path, options);
+}
 
 std::map<std::string, Command>& commands() {
   static std::map<std::string, Command> registry;
@@ -196,11 +213,25 @@ double nowSeconds() {
 }  // namespace
 
 Progress::Progress(std::string label, std::size_t total)
-    : label_(std::move(label)), total_(total), tty_(isatty(STDERR_FILENO) != 0), start_s_(nowSeconds()) {
+    : label_(std::move(label)),
+      total_(total),
+      tty_(isatty(STDERR_FILENO) != 0),
+      start_s_(nowSeconds()),
+      uncaught_at_start_(std::uncaught_exceptions()) {
   draw();
 }
 
-Progress::~Progress() { finish(); }
+Progress::~Progress() {
+  if (finished_) return;
+  if (std::uncaught_exceptions() > uncaught_at_start_) {
+    // Unwinding from an error: say where the work stopped, never a 100 % it did not reach.
+    finished_ = true;
+    if (tty_) std::fputc('\n', stderr);
+    std::fprintf(stderr, "%s: stopped at %zu/%zu\n", label_.c_str(), done_, total_);
+    return;
+  }
+  finish();
+}
 
 void Progress::tick(std::size_t n) { set(done_ + n); }
 

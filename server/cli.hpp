@@ -7,12 +7,25 @@
 #include <cstddef>
 #include <functional>
 #include <map>
+#include <memory>
 #include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
 
+namespace semmap {
+class SemanticMap;
+struct MapOptions;
+}  // namespace semmap
+
 namespace semmap::cli {
+
+/// Reports the damage a map repairs as it reads (MapOptions::on_warning) on stderr, as
+/// "semmap: map: ..." lines, so that a command never repairs silently.
+void reportMapWarnings(MapOptions& options);
+/// Opens a map that must exist (a missing file is Error kNotFound; nothing is created), with
+/// its repairs reported on stderr.
+std::unique_ptr<SemanticMap> openExistingMap(const std::string& path);
 
 struct Command {
   std::string name;
@@ -103,6 +116,7 @@ class Progress {
   int last_decile_ = -1;
   bool tty_, finished_ = false;
   double start_s_;
+  int uncaught_at_start_;  // an error unwinding through the destructor prints where work stopped
   void draw();
 };
 

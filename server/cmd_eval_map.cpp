@@ -28,13 +28,6 @@
 namespace semmap {
 namespace {
 
-std::unique_ptr<SemanticMap> openMap(const std::string& path) {
-  if (!std::filesystem::exists(path)) throw Error(ErrorKind::kNotFound, path, "no such map");
-  MapOptions o;
-  o.create_if_missing = false;
-  return SemanticMap::open(path, o);
-}
-
 double quantile(std::vector<double> v, double q) {
   if (v.empty()) return NAN;
   std::sort(v.begin(), v.end());
@@ -88,8 +81,8 @@ int runEvalMap(const std::vector<std::string>& args) {
   const double radius_m = p.getDouble("--radius-m");
   if (!(radius_m >= 0 && radius_m <= 1000)) throw cli::UsageError("--radius-m must be in [0, 1000]");
 
-  const auto pred = openMap(p.get("PRED"));
-  const auto truth = openMap(p.get("TRUTH"));
+  const auto pred = cli::openExistingMap(p.get("PRED"));
+  const auto truth = cli::openExistingMap(p.get("TRUTH"));
   const MapInfo pi = pred->info(), ti = truth->info();
   if (std::abs(pi.resolution_m - ti.resolution_m) > 1e-9 || std::abs(pi.origin.lat_deg - ti.origin.lat_deg) > 1e-9 ||
       std::abs(pi.origin.lon_deg - ti.origin.lon_deg) > 1e-9 || std::abs(pi.origin.alt_m - ti.origin.alt_m) > 1e-6)

@@ -58,9 +58,7 @@ int runExport(const std::vector<std::string>& argv) {
       .option("--z-range", "ZMIN,ZMAX", "costmap: only voxels with centre height in this range [m, ENU]");
   args.epilog("example: semmap export map.db --format costmap --out street --bbox 0,-20,100,20");
   if (!args.parse(argv)) return 0;
-  MapOptions o;
-  o.create_if_missing = false;
-  const auto map = SemanticMap::open(args.get("DB"), o);
+  const auto map = cli::openExistingMap(args.get("DB"));
   const ExportFormat format = parseExportFormat(args.get("--format"), "--format");
   ExportOptions e;
   e.bbox_enu = bboxFrom(args);

@@ -124,6 +124,7 @@ int runIngest(const std::vector<std::string>& argv) {
   options.fusion.rule = parseFusionRule(args.get("--fusion"), "--fusion");
   options.memory_budget_bytes = static_cast<std::size_t>(std::max(1LL, args.getInt("--memory-mb"))) << 20;
   options.model_id = model_id;
+  cli::reportMapWarnings(options);
   const ClassSet& classes = model ? model->classes() : ClassSet::defaultSet();
   auto map = SemanticMap::open(map_path, options, classes);
 
@@ -131,26 +132,33 @@ int runIngest(const std::vector<std::string>& argv) {
   integrate.ray_cast_free_space = args.has("--ray-cast");
   integrate.max_range_m = args.getDouble("--max-range-m");
   const auto [first, last] = frameRange(args, source->size());
-  const std::int64_t run = map->beginRun(args.get("PATH"), model_id);
+  // A frame is its source and stamp: the same drive spelt another way, or ingested again with
+  // another model, resumes instead of fusing its frames twice.
+  const std::int64_t run = map->beginRun(sourceIdentity(args.get("PATH")), model_id);
   const bool print_commits = args.has("--print-commits");
 
   std::size_t added = 0, resumed = 0, no_pose = 0, points = 0;
   const auto t0 = std::chrono::steady_clock::now();
   {
     cli::Progress progress("ingest", last - first);
+    // Progress counts frames done; the last one is counted once the map's tiles are written too,
+    // so that a failure anywhere leaves "stopped at N/M", never a "100 %" before an error.
     for (std::size_t i = first; i < last; ++i) {
-      progress.tick();
+      if (i > first) progress.tick();
       const std::optional<Pose> pose = source->pose(i);
       if (!pose) {
         ++no_pose;
         continue;
       }
-      Frame frame = source->frame(i);
-      if (frame.stamp_ns == 0 && i > 0) frame.stamp_ns = static_cast<std::int64_t>(i);  // sources without stamps
-      if (map->hasFrame(run, frame.stamp_ns)) {
+      // Checked before the frame is loaded (or rendered) and labelled: resuming is cheap.
+      std::int64_t stamp = source->stamp(i);
+      if (stamp == 0 && i > 0) stamp = static_cast<std::int64_t>(i);  // sources without stamps
+      if (map->hasFrame(run, stamp)) {
         ++resumed;
         continue;
       }
+      Frame frame = source->frame(i);
+      frame.stamp_ns = stamp;
       LabelledScan scan = truth ? truthScan(frame, map->classes()) : labeller->label(frame);
       scan.stamp_ns = frame.stamp_ns;
       if (map->integrate(run, scan, frame.pose ? *frame.pose : *pose, integrate)) {
@@ -164,8 +172,9 @@ int runIngest(const std::vector<std::string>& argv) {
         ++resumed;
       }
     }
+    map->flush();
+    progress.finish();
   }
-  map->flush();
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const MapInfo info = map->info();
   std::cerr << "ingest: " << added << " frames fused (" << points << " labelled points), " << resumed

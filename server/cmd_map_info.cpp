@@ -16,9 +16,7 @@ int runMapInfo(const std::vector<std::string>& argv) {
       .flag("--json", "print the HTTP API's JSON document")
       .flag("--check", "also run SQLite's integrity check (exit 1 when it fails)");
   if (!args.parse(argv)) return 0;
-  MapOptions o;
-  o.create_if_missing = false;
-  const auto map = SemanticMap::open(args.get("DB"), o);
+  const auto map = cli::openExistingMap(args.get("DB"));
   const MapInfo info = map->info();
   const std::string integrity = args.has("--check") ? map->integrityCheck() : "";
   if (args.has("--json")) {
@@ -36,6 +34,10 @@ int runMapInfo(const std::vector<std::string>& argv) {
     std::cout << "classes:\n";
     for (const auto& [name, n] : info.class_voxel_counts)
       if (n > 0) std::cout << "  " << std::setw(14) << std::left << name << std::right << " " << n << "\n";
+    if (!info.warnings.empty()) {
+      std::cout << "repaired:\n";
+      for (const auto& w : info.warnings) std::cout << "  " << w << "\n";
+    }
     std::cout << "runs:\n";
     for (const auto& r : info.runs)
       std::cout << "  #" << r.id << "  " << r.frames << " frames  " << r.started_utc << "  model " << r.model << "  source "

@@ -20,11 +20,6 @@ std::string defaultMinPatch() {
   return buf;
 }
 
-std::unique_ptr<SemanticMap> openExisting(const std::string& path) {
-  MapOptions o;
-  o.create_if_missing = false;
-  return SemanticMap::open(path, o);
-}
 
 ClassId classByName(const SemanticMap& map, const std::string& name) {
   const auto c = map.classes().find(name);
@@ -81,7 +76,7 @@ int runQuery(const std::vector<std::string>& argv) {
       "  semmap query map.db describe --wgs84 51.7521,-1.2578 --radius-m 5 --json\n"
       "  semmap query map.db radius --at 12.5,-3,0 --radius-m 2 --class vehicle");
   if (!args.parse(argv)) return 0;
-  const auto map = openExisting(args.get("DB"));
+  const auto map = cli::openExistingMap(args.get("DB"));
   const std::string kind = args.get("KIND");
   const bool json = args.has("--json");
   if (kind == "nearest") {

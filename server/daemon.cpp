@@ -495,8 +495,12 @@ class Ingest final : public api::FrameSink {
     if (it != statuses_.end()) change(it->second);
   }
 
-  void fail(const std::string& id, const std::string& client_reason, const std::string& detail) {
-    metrics_.frameFailed();
+  enum class Stage { kLabelling, kFusion };
+  void fail(Stage stage, const std::string& id, const std::string& client_reason, const std::string& detail) {
+    if (stage == Stage::kFusion)
+      metrics_.fusionFailed(detail);
+    else
+      metrics_.frameFailed();
     update(id, [&](api::FrameStatus& s) {
       s.state = api::FrameState::kFailed;
       s.error = client_reason;
@@ -546,10 +550,10 @@ class Ingest final : public api::FrameSink {
       try {
         scan = labeller_->label(job->frame);
       } catch (const Error& e) {
-        fail(job->id, std::string("labelling failed: ") + e.what(), std::string("labelling failed: ") + e.what());
+        fail(Stage::kLabelling, job->id, std::string("labelling failed: ") + e.what(), std::string("labelling failed: ") + e.what());
         continue;
       } catch (const std::exception& e) {
-        fail(job->id, "labelling failed (internal error)", std::string("labelling failed: ") + e.what());
+        fail(Stage::kLabelling, job->id, "labelling failed (internal error)", std::string("labelling failed: ") + e.what());
         continue;
       }
       metrics_.observeStage("label", secondsSince(t0));
@@ -579,12 +583,14 @@ class Ingest final : public api::FrameSink {
         if (fused) {
           ++committed_;
           metrics_.frameFused();
+        } else {
+          metrics_.frameDuplicate();
         }
         update(job->id, [&](api::FrameStatus& s) {
           s.state = fused ? api::FrameState::kFused : api::FrameState::kDuplicate;
         });
       } catch (const std::exception& e) {
-        fail(job->id, "fusion into the map failed", std::string("fusion failed: ") + e.what());
+        fail(Stage::kFusion, job->id, "fusion into the map failed", std::string("fusion failed: ") + e.what());
       }
     }
   }
@@ -709,6 +715,8 @@ struct Daemon::Impl {
   std::string model_id;
   std::unique_ptr<FrameSource> source;
   std::optional<PoseReframer> reframe;
+  std::string source_identity;  // the run --source's frames are fused into (sourceIdentity)
+  std::int64_t source_run = 0;
   std::unique_ptr<SemanticMap> map;
   std::unique_ptr<Ingest> ingest;
   std::unique_ptr<api::ApiServer> api;
@@ -741,6 +749,7 @@ struct Daemon::Impl {
     options.sqlite_mmap_bytes = config.map.sqlite_mmap_mb << 20;
     options.flush_every_frames = config.map.flush_every_frames;
     options.model_id = model_id;
+    options.on_warning = [this](const std::string& message) { log("map: " + message); };
     const bool exists = std::filesystem::exists(config.map_path);
     if (!exists) {
       std::optional<GeoPoint> origin = config.map_create.origin;
@@ -758,21 +767,21 @@ struct Daemon::Impl {
         " frames, " + std::to_string(info.voxels) + " voxels");
     if (source && source->info().geo_origin && !sameOrigin(*source->info().geo_origin, info.origin))
       reframe.emplace(*source->info().geo_origin, info.origin);
+    if (source && model) {
+      source_identity = sourceIdentity(*config.source);
+      source_run = map->beginRun(source_identity, model_id);
+    }
     warmUp(info);
   }
 
   /// Loads tiles (and their query indexes) before serving, centre of the map first, within
   /// the time budget, so that the first queries are as fast as the later ones.
+  /// Visits the stored tiles themselves, never a grid over the map's bounds: a map whose
+  /// frames lie hundreds of km apart costs its tiles, not the area between them.
   void warmUp(const MapInfo& info) {
-    if (config.map.warm_up_s <= 0 || info.bounds_enu.isEmpty() || info.tile_size_m <= 0) return;
+    if (config.map.warm_up_s <= 0 || info.bounds_enu.isEmpty()) return;
     const auto t0 = Clock::now();
-    const Eigen::Vector3d lo = info.bounds_enu.min(), hi = info.bounds_enu.max();
-    const double step = info.tile_size_m;
-    std::vector<Eigen::AlignedBox3d> boxes;
-    for (double x = lo.x(); x <= hi.x(); x += step)
-      for (double y = lo.y(); y <= hi.y(); y += step)
-        boxes.emplace_back(Eigen::Vector3d(x, y, lo.z()),
-                           Eigen::Vector3d(std::min(x + step, hi.x()), std::min(y + step, hi.y()), hi.z()));
+    std::vector<Eigen::AlignedBox3d> boxes = map->tileBounds();
     const Eigen::Vector3d centre = info.bounds_enu.center();
     std::sort(boxes.begin(), boxes.end(), [&](const auto& a, const auto& b) {
       return (a.center() - centre).squaredNorm() < (b.center() - centre).squaredNorm();
@@ -798,11 +807,17 @@ struct Daemon::Impl {
     const auto start = Clock::now();
     std::optional<std::int64_t> first_stamp;
     std::int64_t last_stamp = 0, pass_offset_ns = 0;
-    std::size_t fed = 0, read = 0;
+    std::size_t fed = 0, read = 0, known = 0;
     for (int pass = 0;; ++pass) {
       for (std::size_t i = 0; i < source->size(); ++i) {
         Frame frame;
         try {
+          // A frame the map already holds (an earlier run of this daemon or `semmap ingest` of
+          // the same source) is neither loaded nor labelled again.
+          if (map->hasFrame(source_run, source->stamp(i) + pass_offset_ns)) {
+            ++known;
+            continue;
+          }
           frame = source->frame(i);
         } catch (const std::exception& e) {
           log("source frame " + std::to_string(i) + " skipped: " + e.what());
@@ -821,7 +836,7 @@ struct Daemon::Impl {
           return;
         }
         if (frame.pose && reframe) frame.pose = reframe->apply(*frame.pose);
-        const auto result = ingest->enqueue(std::move(frame), *config.source, /*wait_for_space=*/speed == 0);
+        const auto result = ingest->enqueue(std::move(frame), source_identity, /*wait_for_space=*/speed == 0);
         if (result.accepted) ++fed;
       }
       if (!config.ingest.loop_source || read == 0) break;
@@ -830,7 +845,8 @@ struct Daemon::Impl {
       const std::int64_t period = source->size() > 1 ? span / static_cast<std::int64_t>(source->size() - 1) : 100'000'000;
       pass_offset_ns += span + std::max<std::int64_t>(period, 1);
     }
-    log("source finished: " + std::to_string(fed) + " of " + std::to_string(read) + " frames queued");
+    log("source finished: " + std::to_string(fed) + " of " + std::to_string(read) + " frames queued" +
+        (known > 0 ? ", " + std::to_string(known) + " already in the map" : std::string()));
   }
 
   int run() {
@@ -862,7 +878,14 @@ struct Daemon::Impl {
       ingest->stopAndDrain();
       committed = ingest->committed();
     }
-    map->flush();
+    try {
+      map->flush();
+    } catch (const std::exception& e) {
+      // Every committed frame is durable; only the tiles written from them are not.
+      log(std::string("stopping: the map's tiles could not be written (they are rebuilt from the stored frames on "
+                      "the next start): ") + e.what());
+      throw;
+    }
     const MapInfo info = map->info();
     log("stopped: " + std::to_string(committed) + " frames committed this session (" +
         std::to_string(metrics.framesDropped()) + " dropped); map holds " + std::to_string(info.frames) + " frames");
@@ -981,10 +1004,17 @@ int runDaemonCommand(const std::vector<std::string>& args, const std::string& pr
       }
     }
   });
-  const int code = daemon.run();
-  finished = true;
-  signal_thread.join();
-  return code;
+  // The signal thread is joined on every way out of run(), an error (a full disk failing the
+  // last flush, say) included: that error then reaches main() and is printed.
+  struct JoinSignalThread {
+    std::atomic<bool>& finished;
+    std::thread& thread;
+    ~JoinSignalThread() {
+      finished = true;
+      if (thread.joinable()) thread.join();
+    }
+  } join_signal_thread{finished, signal_thread};
+  return daemon.run();
 }
 
 LabellerOptions ingestLabellerOptions(const IngestConfig& config, const Model& model) {

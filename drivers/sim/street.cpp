@@ -301,10 +301,14 @@ sim::LidarScan SimStreetSource::frameScan(std::size_t i) const {
   return sim::castLidar(scene_->scene(), scene_->textureSeed(), T_world_lidar_true_[i], lidar, rng);
 }
 
-Frame SimStreetSource::frame(std::size_t i) const {
+std::int64_t SimStreetSource::stamp(std::size_t i) const {
   checkIndex(i);
+  return kEpochNs + static_cast<std::int64_t>(std::llround(static_cast<double>(i) * params_.frame_period_s * 1e9));
+}
+
+Frame SimStreetSource::frame(std::size_t i) const {
   Frame frame;
-  frame.stamp_ns = kEpochNs + static_cast<std::int64_t>(std::llround(static_cast<double>(i) * params_.frame_period_s * 1e9));
+  frame.stamp_ns = stamp(i);  // checks i
   frame.id = "sim:street#" + std::to_string(i);
   frame.camera = makeCamera(params_);
   frame.T_camera_lidar = params_.frame_extrinsic_is_true ? T_camera_lidar_true_ : nominalTCameraLidar();

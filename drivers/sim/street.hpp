@@ -104,6 +104,9 @@ class SimStreetSource : public FrameSource {
   /// Frame i: scan, image, labels, extrinsic and the *measured* (noisy) pose. Throws
   /// Error(kNotFound) for i >= size().
   Frame frame(std::size_t i) const override;
+  /// Cheap (no rendering): measuredPose(i) and the frame's stamp.
+  std::optional<Pose> pose(std::size_t i) const override { return measuredPose(i); }
+  std::int64_t stamp(std::size_t i) const override;
 
   /// The true pose of the lidar in the world (ENU at params().origin) at frame i — for fusion
   /// accuracy tests. Cheap (no rendering). Throws Error(kNotFound) for i >= size().

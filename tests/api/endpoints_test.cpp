@@ -277,6 +277,56 @@ TEST_F(EndpointsTest, HealthIsCheap) {
   EXPECT_EQ(h["status"], "ok");
   EXPECT_EQ(h["queue_depth"], 4);
   EXPECT_EQ(h["ingest"], "enabled");
+  EXPECT_TRUE(h["problems"].empty());
+}
+
+TEST_F(EndpointsTest, HealthIsDegradedWhileFramesFailToFuseOrThePipelineFallsBehind) {
+  Metrics metrics;
+  const auto t0 = Metrics::Clock::now();
+  for (int i = 0; i < 5; ++i) metrics.frameDoneAt(t0, true);
+  metrics.fusionFailed("disk is full");
+  json h = body(endpoints_.health({}, 0, metrics.pipelineHealthAt(t0)));
+  EXPECT_EQ(h["status"], "degraded");
+  ASSERT_EQ(h["problems"].size(), 1u);
+  EXPECT_NE(h["problems"][0].get<std::string>().find("1 of the last 6 frames could not be fused"), std::string::npos)
+      << h.dump();
+  EXPECT_NE(h["problems"][0].get<std::string>().find("disk is full"), std::string::npos);
+  EXPECT_EQ(h["pipeline"]["recent_failures"], 1);
+  // The failure leaves the window once kRecentFrames later frames were fused.
+  for (std::size_t i = 0; i < Metrics::kRecentFrames; ++i) metrics.frameDoneAt(t0, true);
+  EXPECT_EQ(body(endpoints_.health({}, 0, metrics.pipelineHealthAt(t0)))["status"], "ok");
+
+  // 10 frames/s arrive for 12 s, 3 are done: behind.
+  Metrics slow;
+  for (int i = 0; i < 120; ++i) {
+    const auto t = t0 + std::chrono::milliseconds(100 * i);
+    slow.frameInAt(t);
+    if (i % 3 == 0) slow.frameDoneAt(t, true);
+  }
+  h = body(endpoints_.health({}, 0, slow.pipelineHealthAt(t0 + std::chrono::seconds(12))));
+  EXPECT_EQ(h["status"], "degraded") << h.dump();
+  EXPECT_TRUE(h["pipeline"]["behind"].get<bool>());
+  EXPECT_NEAR(h["pipeline"]["arriving_per_s"].get<double>(), 10.0, 1.0);
+  EXPECT_NEAR(h["pipeline"]["done_per_s"].get<double>(), 3.3, 0.5);
+  // A read-only server (no pipeline) says nothing of it.
+  Endpoints read_only(map(), nullptr);
+  EXPECT_FALSE(body(read_only.health({}, 0, slow.pipelineHealthAt(t0)))["pipeline"].is_object());
+}
+
+TEST(MetricsHealth, KeepingUpIsNotBehindAndAShortHistoryIsNeverBehind) {
+  Metrics m;
+  const auto t0 = Metrics::Clock::now();
+  for (int i = 0; i < 150; ++i) {
+    const auto t = t0 + std::chrono::milliseconds(100 * i);
+    m.frameInAt(t);
+    if (i > 0) m.frameDoneAt(t, i % 2 == 0);  // fused or duplicate: both are done
+  }
+  const PipelineHealth h = m.pipelineHealthAt(t0 + std::chrono::milliseconds(14900));
+  EXPECT_FALSE(h.behind);
+  EXPECT_NEAR(h.arriving_per_s, 10.0, 0.2);
+  Metrics young;
+  young.frameInAt(t0);
+  EXPECT_FALSE(young.pipelineHealthAt(t0 + std::chrono::seconds(3)).behind);  // window not yet full
 }
 
 }  // namespace

@@ -180,6 +180,9 @@ TEST(GuardedServer, StalledBodyIsDropped) {
   Running s;
   RawConnection slow(s.port());
   slow.send("POST /echo HTTP/1.1\r\nHost: x\r\nContent-Length: 1000\r\n\r\n0123456789");
+  const std::string reply = slow.receive(3s);
+  EXPECT_EQ(statusOf(reply), 408) << reply;  // the client was too slow: not a malformed request
+  EXPECT_NE(reply.find("body_timeout"), std::string::npos) << reply;
   EXPECT_TRUE(slow.closedByPeer(3s));
   EXPECT_EQ(simpleGet(s.port(), "/ok"), 200);
 }

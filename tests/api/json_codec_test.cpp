@@ -79,6 +79,19 @@ TEST(FrameStatusJson, ShowsLabelsWhenKnown) {
   EXPECT_FALSE(j.contains("error"));
 }
 
+TEST(CostmapJson, TheTextEncoderWritesTheSameDocument) {
+  Costmap c;
+  c.width = 4;
+  c.height = 2;
+  c.resolution_m = 0.25;
+  c.origin_enu = Eigen::Vector2d(-3.5, 12.25);
+  c.cells = {0, 9, 10, 99, 100, 254, 255, 7};
+  EXPECT_EQ(costmapJsonText(c), dump(costmapJson(c)));
+  c.cells.clear();
+  c.width = c.height = 0;
+  EXPECT_EQ(costmapJsonText(c), dump(costmapJson(c)));
+}
+
 TEST(Dump, NeverThrowsOnInvalidUtf8) {
   EXPECT_NO_THROW(dump(nlohmann::json{{"x", std::string("\xff\xfe")}}));
 }

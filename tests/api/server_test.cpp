@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 #include <httplib.h>
 
+#include <condition_variable>
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -43,6 +45,7 @@ class FaultyMap : public SemanticMap {
   void removeRun(std::int64_t r) override { inner_.removeRun(r); }
   void flush() override { inner_.flush(); }
   MapInfo info() const override { return inner_.info(); }
+  std::vector<Eigen::AlignedBox3d> tileBounds() const override { return inner_.tileBounds(); }
   bool hasFrame(std::int64_t r, std::int64_t s) const override { return inner_.hasFrame(r, s); }
   std::string integrityCheck() const override { return inner_.integrityCheck(); }
   const ClassSet& classes() const override { return inner_.classes(); }
@@ -55,7 +58,11 @@ class FaultyMap : public SemanticMap {
   void forEachVoxel(const Eigen::AlignedBox3d& b, const std::function<void(const MapVoxel&)>& v) const override {
     inner_.forEachVoxel(b, v);
   }
-  Costmap costmap(const CostmapRequest& r) const override { return inner_.costmap(r); }
+  Costmap costmap(const CostmapRequest& r) const override {
+    if (before_costmap) before_costmap();
+    return inner_.costmap(r);
+  }
+  std::function<void()> before_costmap;  // runs in the serving thread before each costmap
   Eigen::Vector3d toEnu(const GeoPoint& p) const override { return inner_.toEnu(p); }
   GeoPoint toWgs84(const Eigen::Vector3d& e) const override { return inner_.toWgs84(e); }
 
@@ -180,6 +187,49 @@ TEST_F(ServerTest, TheRequestRateCapMovesBetweenItsFloorAndCeiling) {
   EXPECT_FALSE(uncapped.server.setRequestRateCap(100));
 }
 
+TEST_F(ServerTest, LargeCostmapsAreBuiltOneAtATimeAndSmallOnesAreNotHeldUp) {
+  std::mutex m;
+  std::condition_variable cv;
+  bool entered = false, release = false;
+  map_.before_costmap = [&] {
+    std::unique_lock lock(m);
+    entered = true;
+    cv.notify_all();
+    cv.wait(lock, [&] { return release; });
+  };
+  Served s(map_, options(), &sink_);
+  // 1,000 m x 1,000 m at 0.5 m: 4 M cells, over the 1 M-cell threshold for one at a time.
+  const std::string large = "/v1/costmap?bbox=-500,-500,500,500&resolution_m=0.5&costs=tarmac:254&format=json";
+  std::thread first([&] {
+    auto c = s.client();
+    auto r = c.Get(large);
+    ASSERT_TRUE(r);
+    EXPECT_EQ(r->status, 200);
+    const json body = json::parse(r->body);
+    EXPECT_EQ(body["cells"].size(), 2000u * 2000u);
+  });
+  {
+    std::unique_lock lock(m);
+    ASSERT_TRUE(cv.wait_for(lock, 30s, [&] { return entered; }));
+  }
+  auto c = s.client();
+  auto busy = c.Get(large);
+  ASSERT_TRUE(busy);
+  EXPECT_EQ(busy->status, 503) << busy->body;
+  EXPECT_EQ(busy->get_header_value("Retry-After"), "1");
+  EXPECT_EQ(json::parse(busy->body)["error"]["code"], "busy") << busy->body;
+  {
+    std::lock_guard lock(m);
+    release = true;  // a small one runs alongside without waiting
+  }
+  cv.notify_all();
+  auto small = c.Get("/v1/costmap?bbox=0,-5,14,5&costs=tarmac:254&format=json");
+  ASSERT_TRUE(small);
+  EXPECT_EQ(small->status, 200);
+  first.join();
+  map_.before_costmap = nullptr;
+}
+
 TEST_F(ServerTest, StopsWhenStoppedBeforeItsAcceptLoopRuns) {
   // Served starts run() on a thread and its destructor stops at once: httplib ignores a stop
   // that comes before its accept loop, which used to leave run() (and this test) hanging.
@@ -258,6 +308,21 @@ TEST_F(ServerTest, UnauthenticatedUploadIsRefusedBeforeItsBodyIsRead) {
   EXPECT_EQ(test::statusOf(raw.receive(3s, "\r\n\r\n")), 401);
   EXPECT_LT(std::chrono::steady_clock::now() - t0, 1s);
   EXPECT_TRUE(raw.closedByPeer(2s));
+}
+
+TEST_F(ServerTest, ExpectContinueWithAWrongTokenGetsTheRefusalNotAnInvitation) {
+  Served s(map_, options(), &sink_);
+  test::RawConnection raw(s.port);
+  raw.send("POST /v1/frames HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer wrong\r\nExpect: 100-continue\r\n"
+           "Content-Type: application/json\r\nContent-Length: 5000\r\n\r\n");
+  const std::string reply = raw.receive(3s, "\r\n\r\n");
+  EXPECT_EQ(test::statusOf(reply), 401) << reply;
+  EXPECT_EQ(reply.find("100 Continue"), std::string::npos) << reply;
+  // With the right token the client is invited to send its body.
+  test::RawConnection ok(s.port);
+  ok.send("POST /v1/frames HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer w-token-123\r\nExpect: 100-continue\r\n"
+          "Content-Type: application/json\r\nContent-Length: 5000\r\n\r\n");
+  EXPECT_EQ(test::statusOf(ok.receive(3s, "\r\n\r\n")), 100);
 }
 
 TEST_F(ServerTest, UploadsAreForbiddenWithoutAConfiguredToken) {

@@ -121,6 +121,30 @@ TEST(FrameVoxels, DecodeRejectsDamagedRecords) {
   EXPECT_THROW(decode({}, "empty"), Error);
 }
 
+TEST(FrameVoxels, AFlippedByteAnywhereIsAChecksumErrorAndVersionOneRecordsStillRead) {
+  const VoxelGrid grid(0.1, 6.4);
+  const FrameVoxels f = aggregateScan(scanOf({{2, 0, 0}, {3, 1, 0}, {-4, 2, 1}}, {0, 1, 2}), Eigen::Isometry3d::Identity(),
+                                      grid, 10, {});
+  const auto blob = encode(f);
+  for (std::size_t at = 5; at < blob.size(); ++at) {  // after magic and version
+    auto damaged = blob;
+    damaged[at] ^= 0x01;
+    try {
+      decode(damaged, "frame 3");
+      FAIL() << "a flipped bit at byte " << at << " decoded";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.kind(), ErrorKind::kCorrupt) << at;
+    }
+  }
+  // A version-1 record (maps written before records carried a checksum): no trailer.
+  auto v1 = blob;
+  v1[4] = 1;
+  v1.resize(v1.size() - 4);
+  const FrameVoxels g = decode(v1, "old frame");
+  ASSERT_EQ(g.voxels.size(), f.voxels.size());
+  EXPECT_EQ(g.voxels.back().index, f.voxels.back().index);
+}
+
 TEST(FrameVoxels, RejectsMismatchedScans) {
   const VoxelGrid grid(0.1, 6.4);
   auto scan = scanOf({{2, 0, 0}}, {0});

@@ -1,5 +1,10 @@
 #include "mapstore/semantic_map.hpp"
 
+#include <sched.h>
+#include <sys/mount.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -599,6 +604,153 @@ TEST(SemanticMap, DamagedTileTreesAndOldSchemasRebuildFromTheFrames) {
   auto migrated = SemanticMap::open(path, MapOptions{});
   EXPECT_EQ(migrated->info().schema_version, MapStore::kSchemaVersion);
   same(*migrated);
+}
+
+/// A map of a short street, flushed, whose every voxel `before` holds; and a reopen that
+/// collects the map's repair warnings.
+struct RepairCase {
+  test::StreetScene scene{shortStreet()};
+  std::string path;
+  std::vector<VoxelHit> before;
+  std::vector<std::string> warnings;
+  const Eigen::AlignedBox3d all{Eigen::Vector3d(-100, -100, -10), Eigen::Vector3d(100, 100, 20)};
+
+  explicit RepairCase(const std::string& tag) : path(freshPath(tag)) {
+    auto map = SemanticMap::open(path, optionsAt(scene.params().origin));
+    ingest(*map, map->beginRun("street", "noisy"), scene);
+    map->flush();
+    before = map->box(boxQuery(all, std::nullopt, 1000000));
+  }
+  void tamper(const std::string& sql) {
+    sql::Database db(path, sql::Database::Mode::kReadWrite);
+    db.exec(sql);
+  }
+  std::unique_ptr<SemanticMap> reopen() {
+    MapOptions o;
+    o.on_warning = [this](const std::string& w) { warnings.push_back(w); };
+    return SemanticMap::open(path, o);
+  }
+};
+
+TEST(SemanticMap, AMissingTileTreeIsRebuiltFromItsFramesAndSaidSo) {
+  RepairCase c("null-tree");
+  ASSERT_GT(c.before.size(), 100u);
+  c.tamper("UPDATE tiles SET tree = NULL");
+  auto map = c.reopen();
+  EXPECT_EQ(map->box(boxQuery(c.all, std::nullopt, 1000000)).size(), c.before.size());
+  std::size_t exported = 0;
+  map->forEachVoxel({}, [&](const MapVoxel&) { ++exported; });
+  EXPECT_EQ(exported, c.before.size());
+  ASSERT_FALSE(c.warnings.empty());
+  EXPECT_NE(c.warnings[0].find("tree missing"), std::string::npos) << c.warnings[0];
+  EXPECT_FALSE(map->info().warnings.empty());
+}
+
+TEST(SemanticMap, ImpossibleTileBoundsAreNotTrustedAtOpen) {
+  RepairCase c("bad-bounds");
+  // Infinite and 1e308 bounds would make a warm-up or a query walk an unbounded area.
+  c.tamper("UPDATE tiles SET min_x = 1e308 WHERE id = (SELECT min(id) FROM tiles);"
+           "UPDATE tiles SET max_y = -9e999 WHERE id = (SELECT max(id) FROM tiles)");  // -inf
+  auto map = c.reopen();
+  ASSERT_GE(c.warnings.size(), 2u);
+  EXPECT_NE(c.warnings[0].find("stored bounds lie outside the tile"), std::string::npos) << c.warnings[0];
+  for (const auto& b : map->tileBounds()) {
+    EXPECT_TRUE(b.min().allFinite() && b.max().allFinite());
+    EXPECT_LE((b.max() - b.min()).head<2>().maxCoeff(), 16.0 + 1e-9);  // within one 16 m tile
+  }
+  EXPECT_EQ(map->box(boxQuery(c.all, std::nullopt, 1000000)).size(), c.before.size());
+}
+
+TEST(SemanticMap, ADamagedFrameRecordIsLeftOutNotFusedAsPhantomVoxels) {
+  RepairCase c("bad-frame");
+  // Two bytes flipped inside the voxel list of the last frame (after the 52-byte header), and
+  // the trees reset so that every tile is built from its frame records.
+  c.tamper("UPDATE frames SET voxels = substr(voxels, 1, 60) || x'ffff' || substr(voxels, 63) "
+           "WHERE seq = (SELECT max(seq) FROM frames);"
+           "UPDATE tiles SET tree = NULL, stats = NULL, applied_seq = 0");
+  auto map = c.reopen();
+  const auto after = map->box(boxQuery(c.all, std::nullopt, 1000000));
+  EXPECT_LE(after.size(), c.before.size()) << "a damaged record added voxels";
+  EXPECT_GT(after.size(), c.before.size() / 2);
+  bool said = false;
+  for (const auto& w : c.warnings) said = said || w.find("checksum mismatch") != std::string::npos;
+  EXPECT_TRUE(said) << (c.warnings.empty() ? std::string("no warning") : c.warnings[0]);
+}
+
+TEST(SemanticMap, AMapOnReadOnlyStorageOpensForReadingAndRefusesWrites) {
+  test::StreetScene scene(shortStreet(6));
+  const std::string dir = test::tempDir("mapstore-ro-src"), mount_point = test::tempDir("mapstore-ro-mnt");
+  std::size_t voxels = 0;
+  {
+    auto map = SemanticMap::open(dir + "/map.db", optionsAt(scene.params().origin));
+    ingest(*map, map->beginRun("street", "noisy"), scene);
+    map->flush();
+    voxels = map->box(boxQuery(Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-100), Eigen::Vector3d::Constant(100)))).size();
+  }
+  ASSERT_GT(voxels, 0u);
+  // A child process sees the map's folder through a read-only bind mount of its own.
+  const pid_t pid = fork();
+  if (pid == 0) {
+    if (::unshare(CLONE_NEWNS) != 0 || ::mount(nullptr, "/", nullptr, MS_REC | MS_PRIVATE, nullptr) != 0 ||
+        ::mount(dir.c_str(), mount_point.c_str(), nullptr, MS_BIND, nullptr) != 0 ||
+        ::mount(nullptr, mount_point.c_str(), nullptr, MS_REMOUNT | MS_BIND | MS_RDONLY, nullptr) != 0)
+      _exit(77);  // no mount namespace here
+    try {
+      MapOptions o;
+      o.create_if_missing = false;
+      auto map = SemanticMap::open(mount_point + "/map.db", o);
+      if (map->info().frames != static_cast<std::int64_t>(scene.frames())) _exit(2);
+      const auto all = Eigen::AlignedBox3d(Eigen::Vector3d::Constant(-100), Eigen::Vector3d::Constant(100));
+      if (map->box(boxQuery(all)).size() != voxels) _exit(3);
+      try {
+        map->beginRun("street", "other");
+        _exit(4);
+      } catch (const Error& e) {
+        if (e.kind() != ErrorKind::kUnsupported || std::string(e.what()).find("read-only storage") == std::string::npos)
+          _exit(5);
+      }
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "read-only open failed: %s\n", e.what());
+      _exit(6);
+    }
+    _exit(0);
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(WIFEXITED(status));
+  if (WEXITSTATUS(status) == 77) GTEST_SKIP() << "cannot make a read-only bind mount here";
+  EXPECT_EQ(WEXITSTATUS(status), 0) << "step " << WEXITSTATUS(status) << " failed (2 frames, 3 voxels, 4-5 write refusal, 6 open)";
+  EXPECT_FALSE(std::filesystem::exists(mount_point + "/map.db-shm"));
+}
+
+TEST(SemanticMap, APoseBeyondTheMapsLatticeIsRefused) {
+  test::StreetScene scene(shortStreet(4));
+  auto map = SemanticMap::open(freshPath("far-pose"), optionsAt(scene.params().origin, 0.1));
+  const auto run = map->beginRun("street", "noisy");
+  auto f = scene.frame(0);
+  f.pose.T_world_lidar.translation() += Eigen::Vector3d(2.0e6, 0, 0);  // 2,000 km east
+  try {
+    map->integrate(run, f.scan, f.pose);
+    FAIL() << "a frame 2,000 km out was accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::kInvalidArgument);
+    EXPECT_NE(std::string(e.what()).find("2000 km from the map's origin"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(map->info().frames, 0);
+}
+
+TEST(SemanticMap, TheSameFramesUnderAnotherModelAreNotFusedTwice) {
+  test::StreetScene scene(shortStreet(6));
+  auto map = SemanticMap::open(freshPath("same-frames"), optionsAt(scene.params().origin));
+  ingest(*map, map->beginRun("street", "m1"), scene);
+  const auto frames = map->info().frames;
+  const auto other = map->beginRun("street", "m2");
+  const auto f = scene.frame(1);
+  EXPECT_TRUE(map->hasFrame(other, f.scan.stamp_ns));
+  EXPECT_FALSE(map->integrate(other, f.scan, f.pose));
+  EXPECT_EQ(map->info().frames, frames);
+  // Another sensor's frame with the same stamp is another frame.
+  EXPECT_TRUE(map->integrate(map->beginRun("street-2", "m1"), f.scan, f.pose));
 }
 
 TEST(SemanticMap, TilesThirtyKilometresOutKeepCentimetres) {

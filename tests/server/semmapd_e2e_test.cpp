@@ -4,16 +4,19 @@
 #include <fcntl.h>
 #include <signal.h>
 #include <sys/prctl.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <csignal>
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -62,10 +65,14 @@ std::string readFile(const std::string& path) {
 /// semmapd as a child process; killed (SIGKILL) if a test fails before stopping it.
 class Daemon {
  public:
-  Daemon(const std::vector<std::string>& args, const std::string& log_path) : log_path_(log_path) {
+  /// `in_child` runs in the child before exec (limits for the daemon, say).
+  Daemon(const std::vector<std::string>& args, const std::string& log_path,
+         const std::function<void()>& in_child = nullptr)
+      : log_path_(log_path) {
     pid_ = fork();
     if (pid_ == 0) {
       prctl(PR_SET_PDEATHSIG, SIGKILL);  // never outlive a crashed test
+      if (in_child) in_child();
       const int log = open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
       dup2(log, STDERR_FILENO);
       dup2(log, STDOUT_FILENO);
@@ -126,13 +133,14 @@ class Daemon {
 
 /// semmapd mapping `source` with `model` under `config` (JSON text), in a fresh folder `name`.
 std::unique_ptr<Daemon> startMapping(const std::string& binary, const std::string& model, const std::string& name,
-                                     const std::string& source, const std::string& config) {
+                                     const std::string& source, const std::string& config,
+                                     const std::function<void()>& in_child = nullptr) {
   const std::string dir = test::tempDir(name);
   std::ofstream(dir + "/config.json") << config;
   return std::make_unique<Daemon>(std::vector<std::string>{binary, "--map", dir + "/map.db", "--model", model,
                                                            "--source", source, "--config", dir + "/config.json",
                                                            "--listen", "127.0.0.1:0"},
-                                  dir + "/semmapd.log");
+                                  dir + "/semmapd.log", in_child);
 }
 
 /// A real frame of the same synthetic street, as a robot would POST it (PNG image + scan).
@@ -354,6 +362,47 @@ TEST(SemmapdE2E, AnAdaptiveQueryCapFallsWhileThePipelineDropsFrames) {
   EXPECT_GE(cap, 1000) << "the cap fell below http.min_requests_per_s";
   EXPECT_NE(daemon.log().find("query cap adapts between 1000 and 8000"), std::string::npos) << daemon.log();
   EXPECT_EQ(daemon.terminate(120s), 0) << daemon.log();
+}
+
+TEST(SemmapdE2E, AFullDiskShowsInHealthAndASigtermThenExitsWithTheErrorInsteadOfCrashing) {
+  const std::string binary = daemonBinary();
+  if (binary.empty() || !std::filesystem::exists(binary)) GTEST_SKIP() << "semmapd not built ($SEMMAP_BUILD_DIR)";
+  const auto model = modelPath();
+  if (!model) GTEST_SKIP() << "no model: set $SEMMAP_TEST_MODEL or ship models/default.smm";
+  // A file-size limit fails the map's writes (EFBIG) as a full disk does (ENOSPC), without
+  // needing a small file system; SIGXFSZ is ignored so that the write fails instead.
+  const auto fill_up = [] {
+    std::signal(SIGXFSZ, SIG_IGN);
+    const rlimit limit{1 << 20, 1 << 20};
+    setrlimit(RLIMIT_FSIZE, &limit);
+  };
+  const auto live = startMapping(binary, *model, "semmapd-disk-full", kSource,
+                                 R"({"ingest": {"replay_speed": 0, "loop_source": true}})", fill_up);
+  Daemon& daemon = *live;
+  const int port = daemon.waitForPort(60s);
+  ASSERT_GT(port, 0) << daemon.log();
+  httplib::Client http("127.0.0.1", port);
+  http.set_read_timeout(10, 0);
+  json health;
+  for (const auto until = Clock::now() + 120s; Clock::now() < until; std::this_thread::sleep_for(200ms)) {
+    auto reply = http.Get("/v1/health");
+    ASSERT_TRUE(reply) << daemon.log();
+    EXPECT_EQ(reply->status, 200);  // still alive: reads are served
+    health = json::parse(reply->body);
+    if (health["status"] == "degraded") break;
+  }
+  ASSERT_EQ(health["status"], "degraded") << "the map's writes never failed, or health never said so\n"
+                                          << health.dump() << "\n" << daemon.log();
+  EXPECT_NE(health["problems"][0].get<std::string>().find("could not be fused into the map"), std::string::npos)
+      << health.dump();
+  const int code = daemon.terminate(120s);
+  const std::string log = daemon.log();
+  EXPECT_TRUE(code == 0 || code == 1) << "exit " << code << "\n" << log;
+  EXPECT_EQ(log.find("terminate called"), std::string::npos) << log;
+  EXPECT_NE(log.find("fusion failed: "), std::string::npos) << "the write error was never printed\n" << log;
+  if (code == 1) {
+    EXPECT_NE(log.find("semmapd: error: "), std::string::npos) << log;
+  }
 }
 
 TEST(SemmapdE2E, RefusesABadConfigurationBeforeServing) {
