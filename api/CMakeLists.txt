@@ -14,6 +14,7 @@ target_sources(semmap_api PRIVATE
   endpoints.cpp
   errors.cpp
   export_files.cpp
+  fd_parker.cpp
   frame_codec.cpp
   guarded_server.cpp
   json_codec.cpp

@@ -165,8 +165,10 @@ Reply Endpoints::describe(const Params& params) const {
   QueryReader q(params);
   const Eigen::Vector3d at = *readPosition(q, to_enu_);
   const double radius = q.number("radius_m", {1e-3, limits_.max_radius_m}).value_or(5.0);
+  DescribeOptions options;
+  options.min_fraction = q.number("min_fraction", {0.0, 1.0}).value_or(options.min_fraction);
   q.rejectUnread();
-  const PlaceDescription place = fromStore([&] { return map_.describe(at, radius); });
+  const PlaceDescription place = fromStore([&] { return map_.describe(at, radius, options); });
   nlohmann::json out = describeJson(place, map_.classes());
   out["query"] = {{"enu", enuJson(at)}, {"radius_m", radius}};
   return json(out);

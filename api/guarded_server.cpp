@@ -6,6 +6,7 @@
 #include <netinet/tcp.h>
 #include <poll.h>
 #include <pthread.h>
+#include <sys/eventfd.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
@@ -14,6 +15,7 @@
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
+#include <cstdint>
 #include <cstring>
 #include <deque>
 #include <mutex>
@@ -32,7 +34,7 @@ using Clock = std::chrono::steady_clock;
 // connection is answered 503 at once (see SheddingPool::enqueue).
 thread_local bool tl_shed_connection = false;
 
-enum class Wait { kReady, kTimeout, kStopped, kError };
+enum class Wait { kReady, kTimeout, kStopped, kError, kPark };
 
 /// Waits until `fd` is ready for `events`, the stop pipe fires (when `stop_fd` >= 0) or
 /// `deadline` passes.
@@ -122,42 +124,58 @@ std::string rawResponse(int status, const std::string& reason_label, const std::
 /// httplib's process_request() reads the current request through.
 class Connection final : public httplib::Stream {
  public:
-  Connection(int fd, const ConnectionOptions& options, int stop_fd) : fd_(fd), options_(options), stop_fd_(stop_fd) {
+  /// `pressure_fd`: readable while connections wait for a thread (SheddingPool); -1: none.
+  Connection(int fd, const ConnectionOptions& options, int stop_fd, int pressure_fd = -1)
+      : fd_(fd), options_(options), stop_fd_(stop_fd), pressure_fd_(pressure_fd) {
     addressOf(fd, true, remote_ip_, remote_port_);
     addressOf(fd, false, local_ip_, local_port_);
   }
 
-  enum class HeadState { kHead, kIdle, kClosed, kStopped, kRejected };
+  enum class HeadState { kHead, kIdle, kClosed, kStopped, kRejected, kPark };
   struct HeadResult {
     HeadState state = HeadState::kClosed;
     std::size_t head_bytes = 0;
     HeadRejection rejection;
   };
 
-  /// Waits up to `idle_ms` for a request to start, then up to head_timeout_ms for its head.
-  /// `try_first`: the request has probably arrived already (the caller slept for its rate
-  /// slot), so read before polling — one system call fewer when it has.
-  HeadResult readHead(int idle_ms, bool try_first = false) {
+  /// Reads the next request head: waits for it to start until `idle_deadline`, then for the
+  /// whole head until head_timeout_ms after its first byte. `try_first`: the request has
+  /// probably arrived already (the caller slept for its rate slot), so read before polling —
+  /// one system call fewer when it has. While it waits, whenever the pool is under load it asks
+  /// `park_now`; true → kPark, with what was read kept for the next call (the head's deadline too).
+  HeadResult readHead(Clock::time_point idle_deadline, bool try_first, const std::function<bool()>& park_now) {
     dropLeadingEmptyLines();
     if (pending() == 0 && try_first && receive() == Received::kClosed) return {HeadState::kClosed, 0, {}};
-    if (pending() == 0) {
-      const Wait w = waitFor(fd_, POLLIN, stop_fd_, Clock::now() + std::chrono::milliseconds(idle_ms));
+    if (pending() == 0 && !head_started_) {
+      const Wait w = waitReadable(idle_deadline, park_now);
+      if (w == Wait::kPark) return {HeadState::kPark, 0, {}};
       if (w == Wait::kStopped) return {HeadState::kStopped, 0, {}};
       if (w != Wait::kReady) return {HeadState::kIdle, 0, {}};
       if (receive() == Received::kClosed) return {HeadState::kClosed, 0, {}};  // read before polling again
     }
-    const auto deadline = Clock::now() + std::chrono::milliseconds(options_.head_timeout_ms);
+    if (!head_started_) {
+      head_started_ = true;
+      head_deadline_ = Clock::now() + std::chrono::milliseconds(options_.head_timeout_ms);
+    }
     while (true) {
       dropLeadingEmptyLines();
       const HeadScan scan = scanHead(view(), options_.limits);
-      if (scan.state == HeadScanState::kComplete) return {HeadState::kHead, scan.head_bytes, {}};
+      if (scan.state == HeadScanState::kComplete) {
+        head_started_ = false;
+        return {HeadState::kHead, scan.head_bytes, {}};
+      }
       if (scan.state == HeadScanState::kRejected) return {HeadState::kRejected, 0, scan.rejection};
-      const Wait w = waitFor(fd_, POLLIN, -1, deadline);
-      if (w == Wait::kTimeout)
-        return {HeadState::kRejected, 0, {408, "head_timeout", "request head not received in time"}};
+      const Wait w = waitReadable(head_deadline_, park_now);
+      if (w == Wait::kPark) return {HeadState::kPark, 0, {}};
+      if (w == Wait::kTimeout) return {HeadState::kRejected, 0, headTimeout()};
       if (w != Wait::kReady || receive() == Received::kClosed) return {HeadState::kClosed, 0, {}};
     }
   }
+
+  static HeadRejection headTimeout() { return {408, "head_timeout", "request head not received in time"}; }
+  /// A head has begun to arrive (and must be complete by headDeadline()).
+  bool headStarted() const { return head_started_; }
+  Clock::time_point headDeadline() const { return head_deadline_; }
 
   /// Prepares the Stream to serve `sanitized` (in place of the raw head of `raw_head_bytes`)
   /// followed by exactly `content_length` body bytes.
@@ -234,6 +252,30 @@ class Connection final : public httplib::Stream {
   socket_t socket() const override { return fd_; }
 
  private:
+  /// Waits until the socket is readable, the stop pipe fires or `deadline`. With `park_now`,
+  /// it also wakes when the pool's pressure signal rises: under load a connection with nothing
+  /// to read parks at once (kPark) instead of holding its thread.
+  Wait waitReadable(Clock::time_point deadline, const std::function<bool()>& park_now) {
+    const bool can_park = static_cast<bool>(park_now) && pressure_fd_ >= 0;
+    while (true) {
+      if (can_park && park_now()) {
+        pollfd now{fd_, POLLIN, 0};
+        if (::poll(&now, 1, 0) == 0) return Wait::kPark;
+      }
+      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - Clock::now()).count();
+      if (left <= 0) return Wait::kTimeout;
+      pollfd fds[3] = {{fd_, POLLIN, 0}, {stop_fd_, POLLIN, 0}, {pressure_fd_, POLLIN, 0}};
+      const int n = ::poll(fds, can_park ? 3 : 2, static_cast<int>(std::min<long long>(left, 1 << 30)));
+      if (n < 0) {
+        if (errno == EINTR) continue;
+        return Wait::kError;
+      }
+      if (fds[1].revents & POLLIN) return Wait::kStopped;
+      if (fds[0].revents & (POLLIN | POLLHUP | POLLERR)) return Wait::kReady;
+      // A timeout re-checks the deadline; pressure re-checks park_now().
+    }
+  }
+
   std::string_view view() const { return std::string_view(in_).substr(in_pos_); }
   std::size_t pending() const { return in_.size() - in_pos_; }
 
@@ -271,6 +313,7 @@ class Connection final : public httplib::Stream {
   int fd_;
   const ConnectionOptions& options_;
   int stop_fd_;
+  int pressure_fd_;
   std::string in_;
   std::size_t in_pos_ = 0;
   std::string replay_;
@@ -280,6 +323,8 @@ class Connection final : public httplib::Stream {
   std::string out_;
   bool broken_ = false;
   bool body_timed_out_ = false;
+  bool head_started_ = false;
+  Clock::time_point head_deadline_;
   std::string remote_ip_, local_ip_;
   int remote_port_ = -1, local_port_ = -1;
 };
@@ -289,7 +334,12 @@ class Connection final : public httplib::Stream {
 /// thread is busy. Beyond the bound, the connection is answered 503 on the accept thread.
 class SheddingPool final : public httplib::TaskQueue {
  public:
-  SheddingPool(std::size_t threads, std::size_t max_waiting) : max_waiting_(max_waiting) {
+  /// `waiting` mirrors the number of jobs waiting for a thread; `on_shutdown` runs once, before
+  /// the workers are joined (the server stops handing parked connections back).
+  /// `pressure_fd` (an eventfd) is made readable while jobs wait for a thread.
+  SheddingPool(std::size_t threads, std::size_t max_waiting, std::atomic<std::size_t>* waiting, int pressure_fd,
+               std::function<void()> on_shutdown)
+      : max_waiting_(max_waiting), waiting_(waiting), pressure_fd_(pressure_fd), on_shutdown_(std::move(on_shutdown)) {
     for (std::size_t i = 0; i < threads; ++i) workers_.emplace_back([this] {
       pthread_setname_np(pthread_self(), "semmap-http");  // top -H, perf, gdb tell threads apart
       work();
@@ -300,8 +350,10 @@ class SheddingPool final : public httplib::TaskQueue {
   void enqueue(std::function<void()> fn) override {
     {
       std::lock_guard lock(mutex_);
-      if (!stopping_ && jobs_.size() < max_waiting_) {
+      // Jobs an idle worker is about to take are not waiting for a thread.
+      if (!stopping_ && jobs_.size() < max_waiting_ + idle_) {
         jobs_.push_back(std::move(fn));
+        updateWaiting();
         cond_.notify_one();
         return;
       }
@@ -312,6 +364,7 @@ class SheddingPool final : public httplib::TaskQueue {
   }
 
   void shutdown() override {
+    if (on_shutdown_) std::exchange(on_shutdown_, nullptr)();
     {
       std::lock_guard lock(mutex_);
       if (stopping_ && workers_.empty()) return;
@@ -328,19 +381,38 @@ class SheddingPool final : public httplib::TaskQueue {
       std::function<void()> fn;
       {
         std::unique_lock lock(mutex_);
+        ++idle_;
         cond_.wait(lock, [&] { return stopping_ || !jobs_.empty(); });
+        --idle_;
         if (jobs_.empty()) return;  // stopping, and every accepted connection was served
         fn = std::move(jobs_.front());
         jobs_.pop_front();
+        updateWaiting();
       }
       fn();
     }
   }
 
+  /// Under mutex_: publishes how many jobs wait for a thread, and raises or clears the pressure
+  /// signal when that changes between zero and more.
+  void updateWaiting() {
+    const std::size_t waiting = jobs_.size() > idle_ ? jobs_.size() - idle_ : 0;
+    waiting_->store(waiting, std::memory_order_relaxed);
+    if ((waiting > 0) == signalled_) return;
+    signalled_ = waiting > 0;
+    std::uint64_t v = 1;
+    [[maybe_unused]] const auto n = signalled_ ? ::write(pressure_fd_, &v, sizeof v) : ::read(pressure_fd_, &v, sizeof v);
+  }
+
   std::size_t max_waiting_;
+  std::atomic<std::size_t>* waiting_;
+  int pressure_fd_;
+  bool signalled_ = false;
+  std::function<void()> on_shutdown_;
   std::mutex mutex_;
   std::condition_variable cond_;
   std::deque<std::function<void()>> jobs_;
+  std::size_t idle_ = 0;  // workers waiting for a job
   std::vector<std::thread> workers_;
   bool stopping_ = false;
 };
@@ -378,7 +450,19 @@ GuardedServer::GuardedServer(ConnectionOptions options, RejectionObserver on_rej
   if (!options_.isValid(&why)) throw Error(ErrorKind::kInvalidArgument, "http", why);
   if (::pipe2(stop_pipe_, O_CLOEXEC | O_NONBLOCK) != 0)
     throw Error(ErrorKind::kIo, "http", std::string("cannot create stop pipe: ") + std::strerror(errno));
-  new_task_queue = [this] { return new SheddingPool(options_.threads, options_.max_waiting_connections); };
+  pressure_fd_ = ::eventfd(0, EFD_CLOEXEC | EFD_NONBLOCK);
+  if (pressure_fd_ < 0)
+    throw Error(ErrorKind::kIo, "http", std::string("cannot create the load signal: ") + std::strerror(errno));
+  new_task_queue = [this] {
+    auto* pool = new SheddingPool(options_.threads, options_.max_waiting_connections, &waiting_jobs_, pressure_fd_, [this] {
+      std::lock_guard lock(pool_mutex_);
+      pool_ = nullptr;
+    });
+    std::lock_guard lock(pool_mutex_);
+    pool_ = pool;
+    return pool;
+  };
+  parker_ = std::make_unique<FdParker>(options_.max_idle_connections);
   if (options_.max_active_requests > 0)
     admission_ = std::make_unique<std::counting_semaphore<>>(static_cast<std::ptrdiff_t>(options_.max_active_requests));
   if (options_.max_requests_per_s > 0)
@@ -400,6 +484,7 @@ GuardedServer::GuardedServer(ConnectionOptions options, RejectionObserver on_rej
 GuardedServer::~GuardedServer() {
   for (int& fd : stop_pipe_)
     if (fd >= 0) ::close(std::exchange(fd, -1));
+  if (pressure_fd_ >= 0) ::close(std::exchange(pressure_fd_, -1));
 }
 
 int GuardedServer::bindTo(const std::string& host, int port) {
@@ -420,6 +505,7 @@ void GuardedServer::shutdownGracefully() {
   if (stopping_.exchange(true)) return;
   const char byte = 1;
   [[maybe_unused]] const auto n = ::write(stop_pipe_[1], &byte, 1);
+  parker_->stop();  // parked (idle) connections close now
   stop();
 }
 
@@ -432,6 +518,34 @@ void GuardedServer::refuse(socket_t sock, const HeadRejection& rejection) {
   lingeringClose(sock, 200, 256u << 10);
 }
 
+/// An accepted connection between two steps of its life: on a connection thread, or parked.
+struct GuardedServer::Session {
+  Session(socket_t s, const ConnectionOptions& options, int stop_fd, int pressure_fd, std::atomic<std::size_t>& open)
+      : sock(s), conn(s, options, stop_fd, pressure_fd), open_connections(open) {
+    ++open_connections;
+    if (options.tcp_nodelay) {
+      int yes = 1;
+      ::setsockopt(sock, IPPROTO_TCP, TCP_NODELAY, &yes, sizeof yes);
+    }
+  }
+  ~Session() {
+    close();
+    --open_connections;
+  }
+  void close() {
+    if (sock < 0) return;
+    ::shutdown(sock, SHUT_RDWR);
+    ::close(std::exchange(sock, -1));
+  }
+  socket_t sock;
+  Connection conn;
+  std::size_t served = 0;                // requests answered on this connection
+  bool paced = false;                    // the next request's rate slot is taken
+  bool try_first = false;                // ... and it was a wait: read before polling
+  Clock::time_point idle_deadline;       // the next request must start by then
+  std::atomic<std::size_t>& open_connections;
+};
+
 bool GuardedServer::process_and_close_socket(socket_t sock) {
   if (tl_shed_connection) {
     // Non-blocking best effort: this runs on the accept thread and must not stall it.
@@ -442,36 +556,49 @@ bool GuardedServer::process_and_close_socket(socket_t sock) {
     ::close(sock);
     return true;
   }
-  ++active_;
-  try {
-    serveConnection(sock);
-  } catch (...) {
-    // Nothing may escape into httplib's worker thread (std::terminate). The socket is closed
-    // below; the client sees the connection end.
-    ::shutdown(sock, SHUT_RDWR);
-    ::close(sock);
-  }
-  --active_;
+  auto session = std::make_shared<Session>(sock, options_, stop_pipe_[0], pressure_fd_, active_);
+  session->idle_deadline = Clock::now() + std::chrono::milliseconds(options_.head_timeout_ms);
+  serve(session);
   return true;
 }
 
-void GuardedServer::serveConnection(socket_t sock) {
-  if (options_.tcp_nodelay) {
-    int yes = 1;
-    ::setsockopt(sock, IPPROTO_TCP, TCP_NODELAY, &yes, sizeof yes);
+void GuardedServer::serve(const std::shared_ptr<Session>& s) {
+  try {
+    serveRequests(*s, s);
+  } catch (...) {
+    // Nothing may escape into httplib's worker thread (std::terminate). The client sees the
+    // connection end.
+    s->close();
   }
-  Connection conn(sock, options_, stop_pipe_[0]);
-  for (std::size_t served = 0; served < options_.max_requests_per_connection && !stopping_; ++served) {
+}
+
+void GuardedServer::serveRequests(Session& s, const std::shared_ptr<Session>& self) {
+  Connection& conn = s.conn;
+  // Under load (connections wait for a thread) a connection waiting for its client gives its
+  // thread up: idle keep-alive clients and slow heads then cost a parked socket, not a thread.
+  const std::function<bool()> park_now = [this] { return waiting_jobs_.load(std::memory_order_relaxed) > 0; };
+  while (s.served < options_.max_requests_per_connection && !stopping_) {
     // The rate cap: sleep until this connection's next slot *before* waiting for its request,
     // which then is usually in already and is read without a poll: sleep + recv + send per
     // request, as many system calls as without the cap (measured: 83 µs of server CPU a
     // request at the cap, against 95 µs sleeping after the poll). An idle keep-alive client
     // costs the others one slot per idle period.
-    const bool paced = pacer_ && pacer_->wait(&stopping_) > RequestPacer::Clock::duration::zero();
-    const auto head = conn.readHead(served == 0 ? options_.head_timeout_ms : options_.keep_alive_timeout_ms,
-                                    /*try_first=*/paced);
-    if (head.state == Connection::HeadState::kRejected) return refuse(sock, head.rejection);
-    if (head.state != Connection::HeadState::kHead) break;
+    if (!s.paced) {
+      s.try_first = pacer_ && pacer_->wait(&stopping_) > RequestPacer::Clock::duration::zero();
+      s.paced = true;
+    }
+    auto head = conn.readHead(s.idle_deadline, s.try_first, park_now);
+    s.try_first = false;
+    if (head.state == Connection::HeadState::kPark) {
+      if (park(self)) return;
+      head = conn.readHead(s.idle_deadline, false, nullptr);  // no room to park: wait here
+    }
+    if (head.state == Connection::HeadState::kRejected) {
+      refuse(s.sock, head.rejection);
+      s.sock = -1;  // refuse() closed it
+      return;
+    }
+    if (head.state != Connection::HeadState::kHead) return;
     // Admission: at most max_active_requests requests are processed at once; the others wait
     // here with their head read (the slot is released before the next head is awaited).
     struct Slot {
@@ -482,24 +609,65 @@ void GuardedServer::serveConnection(socket_t sock) {
       Slot& operator=(const Slot&) = delete;
     } slot(admission_.get());
     HeadCheck check = checkHead(conn.front(head.head_bytes), options_.limits);
-    if (check.rejection) return refuse(sock, *check.rejection);
+    if (check.rejection) {
+      refuse(s.sock, *check.rejection);
+      s.sock = -1;
+      return;
+    }
 
     conn.beginRequest(std::move(check.sanitized), head.head_bytes, check.head.content_length);
-    const bool last = served + 1 >= options_.max_requests_per_connection || stopping_;
+    const bool last = s.served + 1 >= options_.max_requests_per_connection || stopping_;
     bool client_closes = false;
     const bool ok = process_request(conn, last, client_closes, nullptr);
     if (conn.bodyTimedOut()) {
       conn.discardOutput();
-      return refuse(sock, {408, "body_timeout", "request body not received in time"});
+      refuse(s.sock, {408, "body_timeout", "request body not received in time"});
+      s.sock = -1;
+      return;
     }
     conn.flush();
     // A body the handler did not read (a 401 before reading) would be parsed as the next
     // request: close instead, but linger so that a client still sending it reads the answer.
-    if (ok && !conn.broken() && !conn.bodyConsumed()) return lingeringClose(sock, 2000, 16u << 20);
-    if (!ok || client_closes || last || conn.broken()) break;
+    if (ok && !conn.broken() && !conn.bodyConsumed()) {
+      lingeringClose(std::exchange(s.sock, -1), 2000, 16u << 20);
+      return;
+    }
+    if (!ok || client_closes || last || conn.broken()) return;
+    ++s.served;
+    s.paced = false;
+    s.idle_deadline = Clock::now() + std::chrono::milliseconds(options_.keep_alive_timeout_ms);
   }
-  ::shutdown(sock, SHUT_RDWR);
-  ::close(sock);
+}
+
+bool GuardedServer::park(const std::shared_ptr<Session>& s) {
+  const bool head_started = s->conn.headStarted();
+  const auto deadline = head_started ? s->conn.headDeadline() : s->idle_deadline;
+  return parker_->park(s->sock, deadline, [this, s, head_started](FdParker::Wake wake) {
+    if (wake == FdParker::Wake::kReadable) return resume(s);
+    if (wake == FdParker::Wake::kDeadline && head_started) {
+      // Non-blocking best effort: this runs on the parker's thread.
+      const HeadRejection timeout = Connection::headTimeout();
+      if (on_reject_) on_reject_(timeout);
+      const std::string response = rawResponse(timeout.status, timeout.reason, timeout.message);
+      [[maybe_unused]] const auto n = ::send(s->sock, response.data(), response.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+    }
+    // Idle too long, or stopping: the session closes with its last reference.
+  });
+}
+
+void GuardedServer::resume(const std::shared_ptr<Session>& s) {
+  std::lock_guard lock(pool_mutex_);
+  if (!pool_ || stopping_) return;  // shutting down: the session closes
+  pool_->enqueue([this, s] {
+    if (tl_shed_connection) {
+      // No thread free and the wait bound reached: refuse, as a new connection would be.
+      if (on_reject_) on_reject_(HeadRejection{503, "overloaded", "server busy"});
+      const std::string response = rawResponse(503, "overloaded", "server busy; retry shortly");
+      [[maybe_unused]] const auto n = ::send(s->sock, response.data(), response.size(), MSG_NOSIGNAL | MSG_DONTWAIT);
+      return;
+    }
+    serve(s);
+  });
 }
 
 }  // namespace semmap::api

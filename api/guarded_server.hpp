@@ -11,6 +11,9 @@
 //  * serves many requests per connection (httplib's default is 5) with an idle timeout,
 //  * runs connections on a fixed pool with a bounded backlog of waiting connections; beyond
 //    it new connections get an immediate 503 instead of queueing without bound,
+//  * under load (connections waiting for a thread) parks connections that wait for their
+//    client — idle keep-alive, no head yet, a head arriving slowly — on one epoll thread
+//    (fd_parker.hpp) with their deadlines, so idle or slow clients cannot hold the threads,
 //  * raises the listen backlog (httplib hard-codes 5) and binds without SO_REUSEPORT (which
 //    would let another local process bind the same port and take a share of the clients),
 //  * stops promptly: shutdownGracefully() lets requests in flight finish, then closes idle
@@ -29,6 +32,7 @@
 #include <semaphore>
 #include <string>
 
+#include "api/fd_parker.hpp"
 #include "api/http_options.hpp"
 #include "api/request_head.hpp"
 #include "api/request_pacer.hpp"
@@ -55,12 +59,20 @@ class GuardedServer : public httplib::Server {
   /// = 0). Its rate may be changed at any time (RequestPacer::setRate).
   RequestPacer* pacer() { return pacer_.get(); }
 
-  /// Connections being served right now (for tests and metrics).
+  /// Open connections, on a thread or parked (for tests and metrics).
   std::size_t activeConnections() const { return active_.load(); }
+  /// Of those, the ones parked while they wait for their client.
+  std::size_t parkedConnections() const { return parker_->size(); }
 
  private:
+  struct Session;  // an accepted connection and what was read of it (guarded_server.cpp)
   bool process_and_close_socket(socket_t sock) override;
-  void serveConnection(socket_t sock);
+  void serve(const std::shared_ptr<Session>& session);
+  void serveRequests(Session& session, const std::shared_ptr<Session>& self);
+  /// Hands the session to the parker until its client sends more; false when it is full.
+  bool park(const std::shared_ptr<Session>& session);
+  /// A parked session whose client sent more: back onto the pool.
+  void resume(const std::shared_ptr<Session>& session);
   void refuse(socket_t sock, const HeadRejection& rejection);
 
   ConnectionOptions options_;
@@ -72,6 +84,11 @@ class GuardedServer : public httplib::Server {
   /// The request-rate cap (ConnectionOptions::max_requests_per_s; null: none).
   std::unique_ptr<RequestPacer> pacer_;
   int stop_pipe_[2] = {-1, -1};  // written once on shutdown: wakes every idle connection
+  std::atomic<std::size_t> waiting_jobs_{0};  // connections waiting for a pool thread
+  int pressure_fd_ = -1;                      // eventfd, readable while waiting_jobs_ > 0
+  std::mutex pool_mutex_;                     // guards pool_
+  httplib::TaskQueue* pool_ = nullptr;        // httplib owns it; null once it shuts down
+  std::unique_ptr<FdParker> parker_;
 };
 
 }  // namespace semmap::api

@@ -21,6 +21,9 @@ struct ConnectionOptions {
   std::size_t max_requests_per_connection = 100000;
   std::size_t threads = 128;                 // connections served at once (one thread each)
   std::size_t max_waiting_connections = 256;  // accepted but not yet served; beyond → 503
+  /// Connections parked while they wait for their client (under load); beyond, one waits on
+  /// its thread. Each costs a file descriptor and its buffered bytes, no thread.
+  std::size_t max_idle_connections = 4096;
   /// Requests processed at once across all connections (head check, handler, response); the
   /// others wait their turn with their head read. 0 = no limit. On a small machine that also
   /// maps (semmapd with a live source), cores − 1 keeps a core for the pipeline however many

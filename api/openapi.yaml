@@ -231,6 +231,10 @@ paths:
           in: query
           description: Radius of the place [m] (configurable maximum, default 100).
           schema: {type: number, exclusiveMinimum: 0, maximum: 100, default: 5}
+        - name: min_fraction
+          in: query
+          description: Name the classes covering at least this share of the place's voxels.
+          schema: {type: number, minimum: 0, maximum: 1, default: 0.1}
       responses:
         '200':
           description: The classes within the radius, most frequent first.

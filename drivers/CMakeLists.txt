@@ -4,7 +4,7 @@ add_library(semmap::drivers ALIAS semmap_drivers)
 target_include_directories(semmap_drivers PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(semmap_drivers
   PUBLIC semmap::pipeline
-  PRIVATE opencv_imgcodecs PkgConfig::GEOGRAPHICLIB Threads::Threads semmap_warnings)
+  PRIVATE opencv_imgcodecs Threads::Threads semmap_warnings)
 
 # real datasets, point clouds, logs, format detection
 target_sources(semmap_drivers PRIVATE

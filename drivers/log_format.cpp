@@ -187,7 +187,35 @@ cv::Mat decodeRaw(std::span<const std::uint8_t> blob, int expected_type, Decoder
   return image;
 }
 
+/// Deflate expands data at most 1032:1, so a PNG of N bytes holds at most 1032·N bytes of
+/// (filtered) 8-bit pixels.
+constexpr std::uint64_t kMaxDeflateRatio = 1032;
+
+/// Checks what the PNG's IHDR announces before OpenCV allocates the image it describes: the
+/// 8-bit greyscale (pixel labels) or colour (images) PNG the writer stores, no side above 65535
+/// (as raw images), and no more pixels than the PNG's bytes can hold. A few bytes announcing
+/// 30000 x 30000 pixels would otherwise allocate 2.7 GB before decoding fails.
+void checkPngHeader(std::span<const std::uint8_t> png, int expected_type, Decoder& d, const char* field) {
+  static constexpr std::uint8_t kSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  constexpr std::size_t kIhdrEnd = 8 + 8 + 13;  // signature, chunk length + type, IHDR data
+  if (png.size() < kIhdrEnd || std::memcmp(png.data(), kSignature, 8) != 0 || std::memcmp(png.data() + 12, "IHDR", 4) != 0)
+    d.fail(field, "not a PNG (no signature and IHDR header)");
+  const auto be32 = [&](std::size_t at) {
+    return std::uint32_t{png[at]} << 24 | std::uint32_t{png[at + 1]} << 16 | std::uint32_t{png[at + 2]} << 8 | png[at + 3];
+  };
+  const std::uint32_t width = be32(16), height = be32(20);
+  const std::uint8_t bit_depth = png[24], colour_type = png[25];
+  const int channels = CV_MAT_CN(expected_type);
+  if (bit_depth != 8 || colour_type != (channels == 3 ? 2 : 0))  // PNG colour types: 2 RGB, 0 grey
+    d.fail(field, std::string("PNG is not 8-bit ") + (channels == 3 ? "colour" : "greyscale"));
+  const std::uint64_t pixel_bytes = std::uint64_t{width} * height * static_cast<std::uint64_t>(channels);
+  if (width == 0 || height == 0 || width > 65535 || height > 65535 || pixel_bytes > kMaxDeflateRatio * png.size())
+    d.fail(field, "PNG header announces " + std::to_string(width) + " x " + std::to_string(height) +
+                      " pixels, more than its " + std::to_string(png.size()) + " bytes can hold");
+}
+
 cv::Mat decodePng(std::span<const std::uint8_t> png, int expected_type, Decoder& d, const char* field) {
+  checkPngHeader(png, expected_type, d, field);
   cv::Mat image;
   try {
     image = cv::imdecode(cv::Mat(1, static_cast<int>(png.size()), CV_8UC1, const_cast<std::uint8_t*>(png.data())),

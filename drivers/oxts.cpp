@@ -1,6 +1,5 @@
 #include "drivers/oxts.hpp"
 
-#include <GeographicLib/LocalCartesian.hpp>
 #include <cmath>
 #include <cstdio>
 #include <ctime>
@@ -42,46 +41,16 @@ Eigen::Matrix3d rotationFromRollPitchYaw(double roll_rad, double pitch_rad, doub
       .toRotationMatrix();
 }
 
-struct EnuFrame::Impl {
-  GeographicLib::LocalCartesian local;
-};
-
-EnuFrame::EnuFrame(const GeoPoint& origin) : origin_(origin) {
-  if (!origin.isValid()) throw Error(ErrorKind::kInvalidArgument, "origin", "invalid geodetic origin");
-  impl_ = std::make_unique<Impl>(Impl{GeographicLib::LocalCartesian(origin.lat_deg, origin.lon_deg, origin.alt_m)});
-}
-EnuFrame::~EnuFrame() = default;
-EnuFrame::EnuFrame(const EnuFrame& other) : origin_(other.origin_), impl_(std::make_unique<Impl>(*other.impl_)) {}
-EnuFrame& EnuFrame::operator=(const EnuFrame& other) {
-  if (this != &other) {
-    origin_ = other.origin_;
-    impl_ = std::make_unique<Impl>(*other.impl_);
-  }
-  return *this;
-}
-
-Eigen::Vector3d EnuFrame::toEnu(const GeoPoint& point) const {
-  Eigen::Vector3d enu;
-  impl_->local.Forward(point.lat_deg, point.lon_deg, point.alt_m, enu.x(), enu.y(), enu.z());
-  return enu;
-}
-
-GeoPoint EnuFrame::toGeodetic(const Eigen::Vector3d& enu_m) const {
-  GeoPoint p;
-  impl_->local.Reverse(enu_m.x(), enu_m.y(), enu_m.z(), p.lat_deg, p.lon_deg, p.alt_m);
-  return p;
-}
-
-Eigen::Isometry3d EnuFrame::T_world_imu(const OxtsRecord& record) const {
+Eigen::Isometry3d imuPose(const OxtsRecord& record, const EnuFrame& world) {
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.linear() = rotationFromRollPitchYaw(record.roll_rad(), record.pitch_rad(), record.yaw_rad());
-  T.translation() = toEnu(record.position());
+  T.translation() = world.toEnu(record.position());
   return T;
 }
 
 Pose poseFromOxts(const OxtsRecord& record, const EnuFrame& frame, const Eigen::Isometry3d& T_velo_imu) {
   Pose pose;
-  pose.T_world_lidar = frame.T_world_imu(record) * T_velo_imu.inverse();
+  pose.T_world_lidar = imuPose(record, frame) * T_velo_imu.inverse();
   const double variance = record.pos_accuracy_m() * record.pos_accuracy_m();
   for (int i = 0; i < 3; ++i) pose.covariance(i, i) = variance;
   pose.source = "oxts";
@@ -118,6 +87,9 @@ std::int64_t parseKittiTimestamp(const std::string& text, const std::string& whe
     throw Error(ErrorKind::kCorrupt, where, "timestamp '" + text + "' is not 'YYYY-MM-DD HH:MM:SS.fffffffff'");
   if (month < 1 || month > 12 || day < 1 || day > 31 || hour > 23 || minute > 59 || second > 60)
     throw Error(ErrorKind::kCorrupt, where, "timestamp '" + text + "' has a field out of range");
+  // Nanoseconds since 1970 in an int64 reach from 1677 to 2262: whole years inside that span.
+  if (year < 1678 || year > 2261)
+    throw Error(ErrorKind::kCorrupt, where, "timestamp '" + text + "' has a year outside 1678..2261");
   std::int64_t fraction_ns = 0;
   std::size_t i = static_cast<std::size_t>(consumed);
   if (i < text.size() && text[i] == '.') {

@@ -1,6 +1,6 @@
 #pragma once
 // OXTS RT3003 GPS/INS records of the KITTI raw data and their conversion to poses in a local
-// ENU world frame (east, north, up at a geodetic origin; GeographicLib LocalCartesian).
+// ENU world frame (east, north, up at a geodetic origin; pipeline/enu_frame.hpp).
 //
 // Orientation: R_world_imu = Rz(yaw) · Ry(pitch) · Rx(roll) with the IMU frame x forward, y left,
 // z up. KITTI's yaw is the heading measured from east (counter-clockwise), so the IMU frame at
@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/enu_frame.hpp"
 #include "pipeline/frame.hpp"
 #include "pipeline/geo.hpp"
 
@@ -47,27 +48,8 @@ OxtsRecord readOxtsFile(const std::filesystem::path& path);
 /// Rz(yaw) · Ry(pitch) · Rx(roll).
 Eigen::Matrix3d rotationFromRollPitchYaw(double roll_rad, double pitch_rad, double yaw_rad);
 
-/// Geodetic ↔ local ENU at a fixed origin (GeographicLib::LocalCartesian, WGS84). Immutable and
-/// safe to share between threads.
-class EnuFrame {
- public:
-  explicit EnuFrame(const GeoPoint& origin);  // precondition: origin.isValid() (kInvalidArgument otherwise)
-  ~EnuFrame();
-  EnuFrame(const EnuFrame&);
-  EnuFrame& operator=(const EnuFrame&);
-
-  const GeoPoint& origin() const { return origin_; }
-  /// East, north, up [m] of a geodetic point.
-  Eigen::Vector3d toEnu(const GeoPoint& point) const;
-  GeoPoint toGeodetic(const Eigen::Vector3d& enu_m) const;
-  /// Pose of the IMU in this ENU frame.
-  Eigen::Isometry3d T_world_imu(const OxtsRecord& record) const;
-
- private:
-  GeoPoint origin_;
-  struct Impl;
-  std::unique_ptr<Impl> impl_;
-};
+/// Pose of the IMU in the ENU frame `world`: attitude from roll, pitch, yaw; position from the fix.
+Eigen::Isometry3d imuPose(const OxtsRecord& record, const EnuFrame& world);
 
 /// The lidar pose of a record: T_world_lidar = T_world_imu · inv(T_velo_imu), where T_velo_imu
 /// maps IMU-frame points into the Velodyne frame (calib_imu_to_velo.txt). Covariance: position

@@ -12,6 +12,7 @@
 #include <cctype>
 #include <charconv>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <sstream>
 #include <vector>
@@ -19,6 +20,7 @@
 #include <cstring>
 #include <mutex>
 #include <string>
+#include <string_view>
 #include <system_error>
 
 #include "pipeline/error.hpp"
@@ -105,8 +107,11 @@ PointMatrix toPointMatrix(const pcl::PCLPointCloud2& cloud, const std::string& w
     const double x = readValue(p + fx->offset, fx->datatype), y = readValue(p + fy->offset, fy->datatype),
                  z = readValue(p + fz->offset, fz->datatype);
     const double intensity = fi ? readValue(p + fi->offset, fi->datatype) : 0.0;
-    if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z))
-      throw Error(ErrorKind::kCorrupt, where, "point " + std::to_string(i) + " has a NaN or infinite coordinate");
+    // Finite doubles beyond float's range would become infinite floats.
+    const auto fits = [](double v) { return std::abs(v) <= std::numeric_limits<float>::max(); };  // false for NaN
+    if (!fits(x) || !fits(y) || !fits(z))
+      throw Error(ErrorKind::kCorrupt, where,
+                  "point " + std::to_string(i) + " has a NaN or infinite coordinate, or one beyond float range");
     if (!std::isfinite(intensity) || intensity < 0.0)
       throw Error(ErrorKind::kCorrupt, where, "point " + std::to_string(i) + " has an invalid intensity");
     max_intensity = std::max(max_intensity, intensity);
@@ -131,8 +136,11 @@ struct HeaderText {
   std::size_t body_offset = 0;  // first byte after the header
 };
 
-/// Reads header lines until `last_key` (PCD: DATA, PLY: end_header); kCorrupt on binary junk.
-HeaderText readHeaderLines(const std::vector<char>& head, const std::string& last_key, const std::string& where) {
+/// Reads header lines up to the one that ends the header: PCD the line starting with "DATA"
+/// (`last_is_prefix`), PLY the line "end_header" exactly (PCL reads on past "end_headerX").
+/// kCorrupt on binary junk.
+HeaderText readHeaderLines(const std::vector<char>& head, const std::string& last_line, bool last_is_prefix,
+                           const std::string& where) {
   HeaderText header;
   std::size_t start = 0;
   while (start < head.size()) {
@@ -145,12 +153,12 @@ HeaderText readHeaderLines(const std::vector<char>& head, const std::string& las
         throw Error(ErrorKind::kCorrupt, where, "header holds binary data (not a point cloud file)");
     start = static_cast<std::size_t>(end - head.begin()) + 1;
     header.lines.push_back(line);
-    if (line.rfind(last_key, 0) == 0) {
+    if (last_is_prefix ? line.rfind(last_line, 0) == 0 : line == last_line) {
       header.body_offset = start;
       return header;
     }
   }
-  throw Error(ErrorKind::kCorrupt, where, "no '" + last_key + "' line in the first 64 KiB: truncated or not a point cloud");
+  throw Error(ErrorKind::kCorrupt, where, "no '" + last_line + "' line in the first 64 KiB: truncated or not a point cloud");
 }
 
 std::vector<std::string> tokens(const std::string& line) {
@@ -168,16 +176,59 @@ std::size_t toCount(const std::string& text, const std::string& where, const std
   return value;
 }
 
+// PCL's header reader (pcl::PCDReader::readHeader) takes lines as header up to the first line
+// it does not know — a blank line or an unknown key ends the header silently, before DATA —, and
+// goes on after DATA while lines still look like header lines. What it reads from such a header
+// differs from what we checked, and a header cut short crashes it. So a PCD header must be one
+// that PCL reads exactly as we do: known keys only, each once, no blank lines, and a body whose
+// first line PCL cannot take for one more header line.
+constexpr std::string_view kPcdKeys[] = {"VERSION", "FIELDS", "SIZE", "TYPE", "COUNT",
+                                         "WIDTH",   "HEIGHT", "VIEWPOINT", "POINTS", "DATA"};
+
+/// True when PCL reads a line starting with `word` as a header line (it matches key prefixes,
+/// and knows COLUMNS as an old name of FIELDS).
+bool pclReadsAsHeaderLine(const std::string& word) {
+  if (word.rfind("COLUMNS", 0) == 0) return true;
+  for (const std::string_view key : kPcdKeys)
+    if (word.rfind(key, 0) == 0) return true;
+  return false;
+}
+
+/// The body's first line that PCL does not skip (empty lines and comments) must not look like
+/// a header line to it.
+void checkPcdBodyStart(const std::vector<char>& head, std::size_t body_offset, const std::string& where) {
+  for (std::size_t start = body_offset; start < head.size();) {
+    const auto end = std::find(head.begin() + static_cast<long>(start), head.end(), '\n');
+    const std::string line(head.begin() + static_cast<long>(start), end);
+    start = static_cast<std::size_t>(end - head.begin()) + 1;
+    if (line.empty()) continue;
+    std::istringstream in(line);
+    std::string word;
+    in >> word;
+    if (!word.empty() && word[0] == '#') continue;
+    if (pclReadsAsHeaderLine(word))
+      throw Error(ErrorKind::kCorrupt, where, "PCD body starts with a line that PCL reads as header ('" + word.substr(0, 20) + "')");
+    return;
+  }
+}
+
 void checkPcdHeader(const std::vector<char>& head, std::uintmax_t file_size, const std::string& where) {
-  const HeaderText header = readHeaderLines(head, "DATA", where);
+  const HeaderText header = readHeaderLines(head, "DATA", /*last_is_prefix=*/true, where);
   std::map<std::string, std::vector<std::string>> keys;
   for (const std::string& line : header.lines) {
     const auto t = tokens(line);
-    if (t.empty() || t[0][0] == '#') continue;
-    keys[t[0]] = std::vector<std::string>(t.begin() + 1, t.end());
+    if (t.empty()) throw Error(ErrorKind::kCorrupt, where, "PCD header holds a blank line");
+    if (t[0][0] == '#') continue;
+    if (std::find(std::begin(kPcdKeys), std::end(kPcdKeys), t[0]) == std::end(kPcdKeys))
+      throw Error(ErrorKind::kCorrupt, where, "PCD header: unknown line '" + line.substr(0, 40) + "'");
+    if (!keys.emplace(t[0], std::vector<std::string>(t.begin() + 1, t.end())).second)
+      throw Error(ErrorKind::kCorrupt, where, "PCD header: " + t[0] + " given twice");
   }
   for (const char* key : {"FIELDS", "SIZE", "TYPE", "WIDTH", "HEIGHT", "POINTS", "DATA"})
     if (!keys.count(key)) throw Error(ErrorKind::kCorrupt, where, std::string("PCD header lacks ") + key);
+  for (const char* key : {"WIDTH", "HEIGHT", "POINTS", "DATA"})
+    if (keys[key].size() != 1) throw Error(ErrorKind::kCorrupt, where, std::string("PCD header: ") + key + " needs one value");
+  checkPcdBodyStart(head, header.body_offset, where);
   const std::size_t fields = keys["FIELDS"].size();
   std::vector<std::string> counts = keys.count("COUNT") ? keys["COUNT"] : std::vector<std::string>(fields, "1");
   if (fields == 0 || keys["SIZE"].size() != fields || keys["TYPE"].size() != fields || counts.size() != fields)
@@ -193,11 +244,11 @@ void checkPcdHeader(const std::vector<char>& head, std::uintmax_t file_size, con
     if (count == 0 || count > 4096) throw Error(ErrorKind::kCorrupt, where, "PCD header: COUNT out of range");
     point_bytes += size * count;
   }
-  const std::size_t width = toCount(keys["WIDTH"].at(0), where, "WIDTH"), height = toCount(keys["HEIGHT"].at(0), where, "HEIGHT"),
-                    points = toCount(keys["POINTS"].at(0), where, "POINTS");
+  const std::size_t width = toCount(keys["WIDTH"][0], where, "WIDTH"), height = toCount(keys["HEIGHT"][0], where, "HEIGHT"),
+                    points = toCount(keys["POINTS"][0], where, "POINTS");
   if (height == 0 || width > (std::size_t{1} << 32) / height || width * height != points)
     throw Error(ErrorKind::kCorrupt, where, "PCD header: WIDTH × HEIGHT differs from POINTS");
-  const std::string data = keys["DATA"].empty() ? "" : keys["DATA"][0];
+  const std::string& data = keys["DATA"][0];
   const std::uintmax_t body = file_size - header.body_offset;
   if (data == "binary") {
     if (body < static_cast<std::uintmax_t>(points) * point_bytes)
@@ -228,21 +279,27 @@ std::size_t plyTypeBytes(const std::string& type) {
 
 /// The PLY header, checked before PCL reads the file: PCL asserts (aborts the process) on a list
 /// property in the vertex element, and allocates what the header announces before reading it.
-/// So: a known format; known property types; no list in the vertex element; and the announced
-/// records must fit in the body (binary: count × record size; ascii: at least two bytes a value).
+/// So: exactly the header PCL reads (known lines only, up to the line "end_header"); a known
+/// format; known property types; no list in the vertex element; and the announced records must
+/// fit in the body (binary: count × record size; ascii: at least two bytes a value).
 void checkPlyHeader(const std::vector<char>& head, std::uintmax_t file_size, const std::string& where) {
   if (head.size() < 4 || std::string(head.begin(), head.begin() + 3) != "ply")
     throw Error(ErrorKind::kCorrupt, where, "not a PLY file (no 'ply' magic)");
-  const HeaderText header = readHeaderLines(head, "end_header", where);
+  const HeaderText header = readHeaderLines(head, "end_header", /*last_is_prefix=*/false, where);
+  if (header.lines.front() != "ply") throw Error(ErrorKind::kCorrupt, where, "not a PLY file (first line is not 'ply')");
   struct Element {
     std::string name;
     std::size_t count = 0, min_record_bytes = 0, values = 0;
   };
   std::vector<Element> elements;
   bool has_format = false, binary = false;
-  for (const std::string& line : header.lines) {
+  for (std::size_t i = 1; i < header.lines.size(); ++i) {
+    const std::string& line = header.lines[i];
     const auto t = tokens(line);
     if (t.empty()) continue;
+    if (t[0] == "comment" || t[0] == "obj_info" || t[0] == "end_header") continue;
+    if (t[0] != "format" && t[0] != "element" && t[0] != "property")
+      throw Error(ErrorKind::kCorrupt, where, "PLY header: unknown line '" + line.substr(0, 40) + "'");
     if (t[0] == "format" && t.size() >= 2) {
       has_format = t[1] == "ascii" || t[1] == "binary_little_endian" || t[1] == "binary_big_endian";
       if (!has_format) throw Error(ErrorKind::kCorrupt, where, "PLY header: unknown format '" + t[1] + "'");
@@ -270,6 +327,11 @@ void checkPlyHeader(const std::vector<char>& head, std::uintmax_t file_size, con
     }
   }
   if (!has_format) throw Error(ErrorKind::kCorrupt, where, "PLY header lacks its format line");
+  // Records without properties take no bytes, so no body bounds their count (PCL loops over them).
+  for (const Element& e : elements)
+    if (e.count > 0 && e.values == 0)
+      throw Error(ErrorKind::kCorrupt, where, "PLY element " + e.name + " announces " + std::to_string(e.count) +
+                                                  " records but has no properties");
   const std::uintmax_t body = file_size > header.body_offset ? file_size - header.body_offset : 0;
   long double needed = 0;  // long double: counts may be announced up to 2^64
   for (const Element& e : elements)

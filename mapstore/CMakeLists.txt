@@ -4,12 +4,11 @@ add_library(semmap::mapstore ALIAS semmap_mapstore)
 target_include_directories(semmap_mapstore PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(semmap_mapstore
   PUBLIC semmap::pipeline semmap_octomap
-  PRIVATE SQLite::SQLite3 PkgConfig::GEOGRAPHICLIB opencv_imgcodecs Threads::Threads semmap_warnings)
+  PRIVATE SQLite::SQLite3 opencv_imgcodecs Threads::Threads semmap_warnings)
 
 target_sources(semmap_mapstore PRIVATE
   fusion.cpp
   semantic_octree.cpp
-  georef.cpp
   voxel_grid.cpp
   frame_voxels.cpp
   sqlite.cpp
@@ -19,5 +18,4 @@ target_sources(semmap_mapstore PRIVATE
   semantic_map.cpp
   regions.cpp
   export.cpp
-  json.cpp
 )

@@ -15,7 +15,7 @@
 #include <unordered_set>
 
 #include "mapstore/frame_voxels.hpp"
-#include "mapstore/georef.hpp"
+#include "pipeline/enu_frame.hpp"
 #include "mapstore/store.hpp"
 #include "mapstore/tile.hpp"
 #include "mapstore/tile_snapshot.hpp"
@@ -133,7 +133,7 @@ class SemanticMapImpl final : public SemanticMap {
   MapOptions options_;
   ClassSet classes_;
   std::size_t num_classes_;
-  std::unique_ptr<GeoFrame> geo_;
+  std::unique_ptr<EnuFrame> geo_;
   VoxelGrid grid_;
   FusionParams fusion_;
 
@@ -256,7 +256,7 @@ SemanticMapImpl::SemanticMapImpl(const std::string& path, const MapOptions& opti
       options_(storedOptions(*store_, options)),
       classes_(parseClasses(store_->meta().class_set_text, path + " meta class_set")),
       num_classes_(classes_.numLeaves()),
-      geo_(std::make_unique<GeoFrame>(options_.origin)),
+      geo_(std::make_unique<EnuFrame>(options_.origin)),
       grid_(options_.resolution_m, options_.tile_size_m),
       fusion_(options_.fusion) {
   if (num_classes_ < 1 || num_classes_ > kMaxMapClasses)

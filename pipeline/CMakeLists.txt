@@ -1,16 +1,17 @@
 # semmap::pipeline — perception types and algorithms, training, metrics. Pure: no files,
-# sockets, SQL or logging. Helpers: add your files to your own block only.
+# sockets, SQL or logging.
 add_library(semmap_pipeline STATIC)
 add_library(semmap::pipeline ALIAS semmap_pipeline)
 target_include_directories(semmap_pipeline PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(semmap_pipeline
   PUBLIC Eigen3::Eigen opencv_core opencv_imgproc
-  PRIVATE opencv_ximgproc opencv_features2d semmap_libsvm Threads::Threads semmap_warnings)
+  PRIVATE opencv_ximgproc opencv_features2d semmap_libsvm PkgConfig::GEOGRAPHICLIB Threads::Threads semmap_warnings)
 
 # core types
 target_sources(semmap_pipeline PRIVATE
   class_set.cpp
   camera.cpp
+  enu_frame.cpp
 )
 
 # perception front: planes, projection, features, segmentation + vote, labeller

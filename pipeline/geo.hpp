@@ -1,6 +1,6 @@
 #pragma once
 // Geodetic types shared by drivers (GPS/INS), the map (georeferencing) and the API (WGS84 I/O).
-// The conversions themselves (GeographicLib) live in drivers/ and mapstore/, not here.
+// The conversion to and from local ENU is pipeline/enu_frame.hpp.
 #include <cmath>
 
 namespace semmap {

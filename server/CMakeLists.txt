@@ -39,7 +39,7 @@ target_link_libraries(semmap PRIVATE semmap::mapstore semmap::drivers)
 add_library(semmap_daemon STATIC daemon.cpp thread_sched.cpp)
 target_link_libraries(semmap_daemon
   PUBLIC semmap_cli_core semmap::api semmap::mapstore semmap::pipeline
-  PRIVATE semmap::drivers PkgConfig::GEOGRAPHICLIB nlohmann_json::nlohmann_json Threads::Threads semmap_warnings)
+  PRIVATE semmap::drivers nlohmann_json::nlohmann_json Threads::Threads semmap_warnings)
 target_sources(semmap PRIVATE
   cmd_serve.cpp
 )

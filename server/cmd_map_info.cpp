@@ -3,7 +3,7 @@
 #include <iostream>
 #include <string>
 
-#include "mapstore/json.hpp"
+#include "api/endpoints.hpp"
 #include "mapstore/semantic_map.hpp"
 #include "server/cli.hpp"
 
@@ -20,7 +20,8 @@ int runMapInfo(const std::vector<std::string>& argv) {
   const MapInfo info = map->info();
   const std::string integrity = args.has("--check") ? map->integrityCheck() : "";
   if (args.has("--json")) {
-    std::cout << infoToJson(info) << "\n";
+    // The API's GET /v1/map document, by the API's own code.
+    std::cout << api::Endpoints(*map, nullptr).mapInfo({}).body << "\n";
   } else {
     std::cout << std::setprecision(10) << "origin       " << info.origin.lat_deg << ", " << info.origin.lon_deg << ", "
               << info.origin.alt_m << " (lat, lon, alt; ENU world frame)\n"

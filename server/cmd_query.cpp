@@ -1,18 +1,35 @@
-// `semmap query DB nearest|describe|box|radius ...`: ask a semantic map. --json prints exactly the
-// documents the HTTP API returns (mapstore/json.hpp).
+// `semmap query DB nearest|describe|box|radius ...`: ask a semantic map. --json prints the HTTP
+// API's document: nearest, describe and box are answered by the API's own endpoint code
+// (api::Endpoints on the opened map), so the CLI and the server print the same bytes; radius
+// (no endpoint) prints {"voxels":[...],"count"} with the API's voxel encoding.
 #include <cmath>
-#include <iomanip>
 #include <cstdio>
+#include <iomanip>
 #include <iostream>
 #include <string>
 
-#include "mapstore/json.hpp"
+#include "api/endpoints.hpp"
+#include "api/json_codec.hpp"
 #include "mapstore/semantic_map.hpp"
 #include "pipeline/error.hpp"
 #include "server/cli.hpp"
 
 namespace semmap {
 namespace {
+
+/// A number as a query parameter value that reads back as exactly the same double.
+std::string exact(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  return buf;
+}
+
+/// The API endpoint's answer to `params` on this map, as the server would send it.
+std::string apiDocument(const SemanticMap& map, api::Reply (api::Endpoints::*endpoint)(const api::Params&) const,
+                        const api::Params& params) {
+  const api::Endpoints endpoints(map, nullptr);
+  return (endpoints.*endpoint)(params).body;
+}
 
 std::string defaultMinPatch() {
   char buf[32];
@@ -88,18 +105,36 @@ int runQuery(const std::vector<std::string>& argv) {
     q.max_distance_m = args.getDouble("--max-distance-m");
     q.min_confidence = args.getDouble("--min-confidence");
     q.min_patch_m2 = args.getDouble("--min-patch");
-    const auto hits = map->nearest(q);
-    if (json) std::cout << hitsToJson(hits, map->classes()) << "\n";
-    else printHits(hits, *map);
+    if (json) {
+      std::cout << apiDocument(*map, &api::Endpoints::nearest,
+                               {{"class", args.get("--class")},
+                                {"x", exact(q.at_enu.x())},
+                                {"y", exact(q.at_enu.y())},
+                                {"z", exact(q.at_enu.z())},
+                                {"k", std::to_string(q.k)},
+                                {"max_distance_m", exact(q.max_distance_m)},
+                                {"min_confidence", exact(q.min_confidence)},
+                                {"min_patch_m2", exact(q.min_patch_m2)}})
+                << "\n";
+      return 0;
+    }
+    printHits(map->nearest(q), *map);
     return 0;
   }
   if (kind == "describe") {
     DescribeOptions o;
     o.min_fraction = args.getDouble("--min-fraction");
-    const auto d = map->describe(queryPoint(args, *map), args.getDouble("--radius-m"), o);
+    const Eigen::Vector3d at = queryPoint(args, *map);
     if (json) {
-      std::cout << describeToJson(d, map->classes()) << "\n";
+      std::cout << apiDocument(*map, &api::Endpoints::describe,
+                               {{"x", exact(at.x())},
+                                {"y", exact(at.y())},
+                                {"z", exact(at.z())},
+                                {"radius_m", exact(args.getDouble("--radius-m"))},
+                                {"min_fraction", exact(o.min_fraction)}})
+                << "\n";
     } else {
+      const auto d = map->describe(at, args.getDouble("--radius-m"), o);
       std::cout << (d.text.empty() ? "(nothing mapped here)" : d.text) << "\n";
       for (const auto& [c, f] : d.fractions)
         std::cout << "  " << std::setw(14) << map->classes().info(c).name << " " << std::fixed << std::setprecision(3) << f << "\n";
@@ -121,9 +156,25 @@ int runQuery(const std::vector<std::string>& argv) {
     q.min_confidence = args.getDouble("--min-confidence");
     q.limit = static_cast<std::size_t>(std::max(1LL, args.getInt("--limit")));
     q.offset = static_cast<std::size_t>(std::max(0LL, args.getInt("--offset")));
+    if (json && kind == "box") {
+      const Eigen::Vector3d a = q.box_enu.min(), b = q.box_enu.max();
+      api::Params params{{"bbox", exact(a.x()) + "," + exact(a.y()) + "," + exact(b.x()) + "," + exact(b.y()) + "," +
+                                      exact(a.z()) + "," + exact(b.z())},
+                         {"min_confidence", exact(q.min_confidence)},
+                         {"limit", std::to_string(q.limit)},
+                         {"offset", std::to_string(q.offset)}};
+      if (q.cls) params.emplace("class", args.get("--class"));
+      std::cout << apiDocument(*map, &api::Endpoints::voxels, params) << "\n";
+      return 0;
+    }
     const auto hits = map->box(q);
-    if (json) std::cout << hitsToJson(hits, map->classes()) << "\n";
-    else printHits(hits, *map);
+    if (json) {
+      nlohmann::json voxels = nlohmann::json::array();
+      for (const VoxelHit& h : hits) voxels.push_back(api::hitJson(h, map->classes()));
+      std::cout << api::dump({{"voxels", voxels}, {"count", hits.size()}}) << "\n";
+    } else {
+      printHits(hits, *map);
+    }
     return 0;
   }
   throw cli::UsageError("KIND must be nearest, describe, box or radius, not '" + kind + "'");

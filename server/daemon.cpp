@@ -1,6 +1,5 @@
 #include "server/daemon.hpp"
 
-#include <GeographicLib/LocalCartesian.hpp>
 #include <pthread.h>
 #include <sys/resource.h>
 #include <unistd.h>
@@ -176,6 +175,7 @@ void readHttp(Section s, api::ApiOptions& h) {
   auto& c = h.connection;
   s.readNumber("threads", c.threads, 1, 4096);
   s.readNumber("max_waiting_connections", c.max_waiting_connections, 0, 1'000'000);
+  s.readNumber("max_idle_connections", c.max_idle_connections, 0, 1'000'000);
   s.readNumber("max_active_requests", c.max_active_requests, 0, 4096);
   s.readNumber("max_requests_per_s", c.max_requests_per_s, 0, 1e7);
   s.readNumber("min_requests_per_s", c.min_requests_per_s, 0, 1e7);
@@ -222,6 +222,7 @@ void readLimits(Section s, api::ApiOptions& h) {
   s.readNumber("max_page", h.query.max_page, 1, 1e7);
   s.readNumber("max_box_extent_m", h.query.box.max_extent_m, 1, 1e6);
   s.readNumber("max_costmap_cells", h.query.max_costmap_cells, 1, 1e9);
+  s.readNumber("large_costmap_cells", h.query.large_costmap_cells, 1, 1e9);
   s.readNumber("max_points_per_frame", h.frames.max_points, 1, 1e8);
   s.rejectUnknown();
 }
@@ -323,48 +324,6 @@ class BoundedQueue {
 // Poses from a source whose ENU origin differs from the map's are re-expressed in the map's
 // ENU frame (translation through WGS84, rotation by the angle between the two ENU frames).
 
-class PoseReframer {
- public:
-  PoseReframer(const GeoPoint& from, const GeoPoint& to)
-      : from_(from.lat_deg, from.lon_deg, from.alt_m), to_(to.lat_deg, to.lon_deg, to.alt_m) {
-    const Eigen::Matrix3d R_ecef_from = enuAxes(from_);
-    const Eigen::Matrix3d R_ecef_to = enuAxes(to_);
-    R_to_from_ = R_ecef_to.transpose() * R_ecef_from;
-    to_origin_ = to;
-  }
-
-  Pose apply(const Pose& pose) const {
-    Pose out = pose;
-    const Eigen::Vector3d t = pose.T_world_lidar.translation();
-    double lat, lon, alt, x, y, z;
-    from_.Reverse(t.x(), t.y(), t.z(), lat, lon, alt);
-    to_.Forward(lat, lon, alt, x, y, z);
-    out.T_world_lidar.linear() = R_to_from_ * pose.T_world_lidar.linear();
-    out.T_world_lidar.translation() = Eigen::Vector3d(x, y, z);
-    out.enu_origin = to_origin_;
-    return out;
-  }
-
- private:
-  static Eigen::Matrix3d enuAxes(const GeographicLib::LocalCartesian& lc) {
-    // Columns: east, north, up of the frame's origin, in ECEF (GeographicLib's M, row-major).
-    std::vector<double> M(9);
-    double X, Y, Z;
-    lc.Forward(lc.LatitudeOrigin(), lc.LongitudeOrigin(), lc.HeightOrigin(), X, Y, Z, M);
-    Eigen::Matrix3d R;
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) R(r, c) = M[static_cast<std::size_t>(3 * r + c)];
-    return R;
-  }
-  GeographicLib::LocalCartesian from_, to_;
-  Eigen::Matrix3d R_to_from_;
-  GeoPoint to_origin_;
-};
-
-bool sameOrigin(const GeoPoint& a, const GeoPoint& b) {
-  return std::abs(a.lat_deg - b.lat_deg) < 1e-9 && std::abs(a.lon_deg - b.lon_deg) < 1e-9 &&
-         std::abs(a.alt_m - b.alt_m) < 1e-4;
-}
 
 // ---------------------------------------------------------------------------------------------
 // Ingest: queue, labelling workers, the single writer, frame statuses.
@@ -714,7 +673,6 @@ struct Daemon::Impl {
   std::shared_ptr<const Model> model;
   std::string model_id;
   std::unique_ptr<FrameSource> source;
-  std::optional<PoseReframer> reframe;
   std::string source_identity;  // the run --source's frames are fused into (sourceIdentity)
   std::int64_t source_run = 0;
   std::unique_ptr<SemanticMap> map;
@@ -765,8 +723,6 @@ struct Daemon::Impl {
     const MapInfo info = map->info();
     log(std::string(exists ? "opened" : "created") + " map " + config.map_path + ": " + std::to_string(info.frames) +
         " frames, " + std::to_string(info.voxels) + " voxels");
-    if (source && source->info().geo_origin && !sameOrigin(*source->info().geo_origin, info.origin))
-      reframe.emplace(*source->info().geo_origin, info.origin);
     if (source && model) {
       source_identity = sourceIdentity(*config.source);
       source_run = map->beginRun(source_identity, model_id);
@@ -835,7 +791,6 @@ struct Daemon::Impl {
         } else if (waitForStop(Clock::now())) {
           return;
         }
-        if (frame.pose && reframe) frame.pose = reframe->apply(*frame.pose);
         const auto result = ingest->enqueue(std::move(frame), source_identity, /*wait_for_space=*/speed == 0);
         if (result.accepted) ++fed;
       }

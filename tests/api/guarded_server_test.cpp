@@ -7,8 +7,12 @@
 
 #include <atomic>
 #include <cmath>
+#include <condition_variable>
+#include <memory>
+#include <mutex>
 #include <functional>
 #include <thread>
+#include <vector>
 
 #include "pipeline/error.hpp"
 #include "tests/api/raw_client.hpp"
@@ -227,26 +231,95 @@ TEST(GuardedServer, PostBodiesArriveIntact) {
   EXPECT_NE(replies.rfind("ok"), std::string::npos);
 }
 
+/// A route whose handler blocks until released: threads that are really busy.
+struct Gate {
+  std::mutex m;
+  std::condition_variable cv;
+  int inside = 0;
+  bool open = false;
+  void add(GuardedServer& server) {
+    server.Get("/slow", [this](const httplib::Request&, httplib::Response& res) {
+      std::unique_lock lock(m);
+      ++inside;
+      cv.notify_all();
+      cv.wait(lock, [&] { return open; });
+      res.set_content("slow", "text/plain");
+    });
+  }
+  bool waitInside(int n) {
+    std::unique_lock lock(m);
+    return cv.wait_for(lock, 5s, [&] { return inside >= n; });
+  }
+  void release() {
+    std::lock_guard lock(m);
+    open = true;
+    cv.notify_all();
+  }
+};
+
 TEST(GuardedServer, ShedsConnectionsBeyondTheWaitingBound) {
   ConnectionOptions o = fastOptions();
   o.threads = 2;
   o.max_waiting_connections = 1;
-  o.keep_alive_timeout_ms = 3000;
-  Running s(o);
-  // Two keep-alive connections occupy both threads, a third waits; the fourth is refused.
-  std::vector<std::unique_ptr<RawConnection>> idle;
+  Gate gate;
+  Running s(o, [&](GuardedServer& server) { gate.add(server); });
+  // Two requests being processed occupy both threads, a third connection waits; the fourth is refused.
+  std::vector<std::unique_ptr<RawConnection>> busy;
   for (int i = 0; i < 2; ++i) {
-    idle.push_back(std::make_unique<RawConnection>(s.port()));
-    idle.back()->send("GET /ok HTTP/1.1\r\nHost: x\r\n\r\n");
-    ASSERT_EQ(statusOf(idle.back()->receive(2s, "ok")), 200);
+    busy.push_back(std::make_unique<RawConnection>(s.port()));
+    busy.back()->send("GET /slow HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
   }
+  ASSERT_TRUE(gate.waitInside(2));
   RawConnection waiting(s.port());
   std::this_thread::sleep_for(100ms);
   RawConnection refused(s.port());
   EXPECT_EQ(statusOf(refused.receive(2s, "\r\n\r\n")), 503);
-  idle.clear();  // frees the threads: the waiting connection is served
+  gate.release();  // frees the threads: the waiting connection is served
   waiting.send("GET /ok HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
   EXPECT_EQ(statusOf(waiting.receive(3s, "ok")), 200);
+  for (auto& c : busy) EXPECT_EQ(statusOf(c->receive(3s, "slow")), 200);
+}
+
+TEST(GuardedServer, IdleKeepAliveClientsDoNotHoldTheThreads) {
+  ConnectionOptions o = fastOptions();
+  o.threads = 2;
+  o.max_waiting_connections = 4;
+  o.keep_alive_timeout_ms = 5000;
+  Running s(o);
+  // Twenty clients keep their connections open after one request, idle, each of them long
+  // enough to hold a thread for 5 s if idle connections kept theirs.
+  std::vector<std::unique_ptr<RawConnection>> idle;
+  for (int i = 0; i < 20; ++i) {
+    idle.push_back(std::make_unique<RawConnection>(s.port()));
+    idle.back()->send("GET /ok HTTP/1.1\r\nHost: x\r\n\r\n");
+    ASSERT_EQ(statusOf(idle.back()->receive(3s, "ok")), 200) << "client " << i;
+  }
+  // Others are still served, at once, while they idle.
+  const auto t0 = std::chrono::steady_clock::now();
+  for (int i = 0; i < 10; ++i) EXPECT_EQ(simpleGet(s.port(), "/ok"), 200) << i;
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, 2s);
+  EXPECT_GT(s.server().parkedConnections(), 0u);
+  // An idle client that comes back is served on its own connection.
+  idle.front()->send("GET /ok HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+  EXPECT_EQ(statusOf(idle.front()->receive(3s, "ok")), 200);
+}
+
+TEST(GuardedServer, SlowHeadsWaitParkedAndStillTimeOut) {
+  ConnectionOptions o = fastOptions();
+  o.threads = 2;
+  o.max_waiting_connections = 4;
+  o.head_timeout_ms = 1500;
+  Running s(o);
+  // Thirty slowloris connections, each with part of a head: more than threads + waiting.
+  std::vector<std::unique_ptr<RawConnection>> slow;
+  for (int i = 0; i < 30; ++i) {
+    slow.push_back(std::make_unique<RawConnection>(s.port()));
+    slow.back()->send("GET /ok HTTP/1.1\r\nHo");
+    std::this_thread::sleep_for(2ms);
+  }
+  for (int i = 0; i < 5; ++i) EXPECT_EQ(simpleGet(s.port(), "/ok"), 200) << i;
+  // Their deadline still holds: each is answered 408 when it passes.
+  for (auto& c : slow) EXPECT_EQ(statusOf(c->receive(4s, "\r\n\r\n")), 408);
 }
 
 TEST(GuardedServer, ShutdownDoesNotWaitForIdleKeepAlive) {

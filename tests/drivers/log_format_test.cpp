@@ -219,6 +219,14 @@ TEST(LogFormat, CorruptLogsAreDetected) {
   expectError([&] { openSemmapLog(dir / "none.semlog"); }, ErrorKind::kNotFound, "none.semlog");
 }
 
+TEST(LogFormat, PngHeadersAnnouncingMoreThanTheirBytesHoldAreRefusedBeforeDecoding) {
+  // Made for tests/fuzz/fuzz_semmap_log, which reports it as out-of-memory: a 2.5 KB log whose
+  // first frame's PNG announces 30000 x 30000 pixels made OpenCV allocate 2.7 GB before decoding
+  // failed. Its records' CRCs are valid: only the PNG header lies.
+  const std::string bomb = test::sourceDir() + "/tests/fuzz/regressions/semmap_log/png_30000x30000.semlog";
+  expectError([&] { openSemmapLog(bomb); }, ErrorKind::kCorrupt, "image: PNG header announces 30000 x 30000 pixels");
+}
+
 TEST(LogFormat, ConcurrentReadsAgree) {
   const auto source = openSource(test::fixture("semantic-kitti"));
   const auto log = openSemmapLog(record(*source, "log-threads"));

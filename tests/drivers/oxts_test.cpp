@@ -64,9 +64,9 @@ TEST(Oxts, EnuRoundTripToMillimetres) {
   for (std::size_t i = 0; i < files.size(); i += 37) {
     const GeoPoint p = readOxtsFile(files[i].path).position();
     const Eigen::Vector3d enu = world.toEnu(p);
-    const Eigen::Vector3d back = world.toEnu(world.toGeodetic(enu));
+    const Eigen::Vector3d back = world.toEnu(world.toWgs84(enu));
     max_error_m = std::max(max_error_m, (back - enu).norm());
-    const GeoPoint q = world.toGeodetic(enu);
+    const GeoPoint q = world.toWgs84(enu);
     // Geodetic difference in metres (1e-8 deg ≈ 1 mm).
     max_error_m = std::max(max_error_m, std::abs(q.lat_deg - p.lat_deg) * 111e3 + std::abs(q.lon_deg - p.lon_deg) * 73e3 +
                                             std::abs(q.alt_m - p.alt_m));
@@ -82,7 +82,7 @@ TEST(Oxts, PoseCompositionIdentities) {
   const OxtsRecord r = readOxtsFile(drive / "oxts/data/0000000003.txt");
   const EnuFrame world(readOxtsFile(drive / "oxts/data/0000000000.txt").position());
   const Pose pose = poseFromOxts(r, world, T_velo_imu);
-  const Eigen::Isometry3d T_world_imu = world.T_world_imu(r);
+  const Eigen::Isometry3d T_world_imu = imuPose(r, world);
   // T_a_b · T_b_a = I (to 1e-6: KITTI prints rotations with 7 digits, so they are orthonormal
   // only to ~1e-7), and the lidar pose composed with the extrinsic gives the IMU pose back.
   EXPECT_TRUE((pose.T_world_lidar * pose.T_world_lidar.inverse()).matrix().isIdentity(1e-6));
@@ -107,7 +107,7 @@ TEST(Oxts, PosesByFrameNumber) {
               "no OXTS record for frame 1");
   expectError([&] { readOxtsPoses(drive / "nothing", {0}, std::nullopt, T_velo_imu); }, ErrorKind::kNotFound, "nothing");
   // An explicit origin moves the world, not the trajectory's shape.
-  const GeoPoint shifted = EnuFrame(poses[0].enu_origin.value()).toGeodetic({10.0, -5.0, 1.0});
+  const GeoPoint shifted = EnuFrame(poses[0].enu_origin.value()).toWgs84({10.0, -5.0, 1.0});
   const auto moved = readOxtsPoses(drive / "oxts", {0, 3}, shifted, T_velo_imu);
   EXPECT_NEAR((moved[0].T_world_lidar * T_velo_imu).translation().x(), -10.0, 1e-3);
   EXPECT_NEAR((moved[1].T_world_lidar.translation() - moved[0].T_world_lidar.translation()).norm(),
@@ -139,6 +139,18 @@ TEST(Oxts, TimestampsParseAsUtcNanoseconds) {
   expectError([] { parseKittiTimestamp("26/09/2011 14:19", "ts.txt:3"); }, ErrorKind::kCorrupt, "ts.txt:3");
   expectError([] { parseKittiTimestamp("2011-13-26 14:19:35.5", "t"); }, ErrorKind::kCorrupt, "out of range");
   expectError([] { parseKittiTimestamp("2011-09-26 14:19:35.5xyz", "t"); }, ErrorKind::kCorrupt, "trailing");
+}
+
+TEST(Oxts, TimestampsOutsideTheInt64NanosecondSpanAreRefused) {
+  // Found by tests/fuzz/fuzz_oxts: a timestamps.txt whose third line says year 6011 overflowed
+  // the nanoseconds (signed overflow, undefined behaviour) instead of being refused.
+  const std::string crash = test::sourceDir() + "/tests/fuzz/regressions/oxts/timestamp_year_6011.txt";
+  expectError([&] { readKittiTimestamps(crash); }, ErrorKind::kCorrupt, "timestamp_year_6011.txt:3");
+  expectError([&] { readKittiTimestamps(crash); }, ErrorKind::kCorrupt, "year outside 1678..2261");
+  expectError([] { parseKittiTimestamp("-999-09-26 14:19:35", "t"); }, ErrorKind::kCorrupt, "year outside");
+  // The ends of the span still parse, to the nanosecond.
+  EXPECT_EQ(parseKittiTimestamp("2261-12-31 23:59:59.999999999", "t"), 9214646399999999999LL);
+  EXPECT_EQ(parseKittiTimestamp("1678-01-01 00:00:00", "t"), -9214560000000000000LL);
 }
 
 }  // namespace

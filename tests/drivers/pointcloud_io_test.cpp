@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cstring>
+#include <limits>
 
 #include "drivers/kitti_scan.hpp"
 #include "tests/common/test_data.hpp"
@@ -97,6 +98,62 @@ TEST(PointCloudIo, MalformedClouds) {
   expectError([&] { loadPointCloud(dir / "type.ply"); }, ErrorKind::kCorrupt, "unknown property type");
   expectError([&] { loadPointCloud(dir / "missing.pcd"); }, ErrorKind::kNotFound, "missing.pcd");
   expectError([&] { loadPointCloud(dir / "cloud.xyz"); }, ErrorKind::kUnsupported, ".pcd or .ply");
+}
+
+TEST(PointCloudIo, PcdHeadersThatPclWouldReadDifferentlyAreRefused) {
+  // Found by tests/fuzz/fuzz_pcd. PCL ends a header at the first line it does not know
+  // ("VERsION") and then crashed (SEGV) reading the half-parsed header our check had passed.
+  const std::string regressions = test::sourceDir() + "/tests/fuzz/regressions/pcd/";
+  expectError([&] { loadPointCloud(regressions + "pcl_segv_unknown_header_line.pcd"); }, ErrorKind::kCorrupt,
+              "unknown line 'VERsION 0.7'");
+  // A key without its value made our own check throw std::out_of_range.
+  expectError([&] { loadPointCloud(regressions + "width_without_value.pcd"); }, ErrorKind::kCorrupt, "WIDTH needs one value");
+
+  const fs::path dir = test::tempDir("pcio-pcl-header");
+  const std::string fields = "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n";
+  test::writeText(dir / "blank.pcd", fields + "WIDTH 1\n\nHEIGHT 1\nPOINTS 1\nDATA ascii\n1 2 3\n");
+  expectError([&] { loadPointCloud(dir / "blank.pcd"); }, ErrorKind::kCorrupt, "blank line");
+  test::writeText(dir / "twice.pcd", fields + "WIDTH 1\nHEIGHT 1\nPOINTS 1\nWIDTH 9\nDATA ascii\n1 2 3\n");
+  expectError([&] { loadPointCloud(dir / "twice.pcd"); }, ErrorKind::kCorrupt, "WIDTH given twice");
+  // PCL reads on after DATA while lines look like header lines: this one would make it allocate
+  // 100 million points.
+  test::writeText(dir / "after-data.pcd",
+                  fields + "WIDTH 1\nHEIGHT 1\nPOINTS 1\nDATA binary\nPOINTS 100000000\n" + std::string(12, '\0'));
+  expectError([&] { loadPointCloud(dir / "after-data.pcd"); }, ErrorKind::kCorrupt, "PCL reads as header ('POINTS')");
+  // Comments and CRLF line ends stay fine.
+  test::writeText(dir / "crlf.pcd", "# a comment\r\n" + fields + "WIDTH 1\r\nHEIGHT 1\r\nPOINTS 1\r\nDATA ascii\r\n1 2 3\r\n");
+  EXPECT_EQ(loadPointCloud(dir / "crlf.pcd").rows(), 1);
+}
+
+TEST(PointCloudIo, PlyHeadersThatPclWouldReadDifferentlyAreRefused) {
+  // Found by tests/fuzz/fuzz_ply: our check ended the header at "end_headerce 1", PCL read on,
+  // met a list property in the vertex element and aborted the process (an assert).
+  const std::string crash = test::sourceDir() + "/tests/fuzz/regressions/ply/pcl_assert_header_past_end_headerce.ply";
+  expectError([&] { loadPointCloud(crash); }, ErrorKind::kCorrupt, "PLY header: unknown line 'commentPC L generated'");
+  const fs::path dir = test::tempDir("pcio-ply-header");
+  const std::string vertex = "element vertex 1\nproperty float x\nproperty float y\nproperty float z\n";
+  test::writeText(dir / "end.ply", "ply\nformat ascii 1.0\n" + vertex + "end_headerX\nproperty list uchar int i\nend_header\n1 2 3 0\n");
+  expectError([&] { loadPointCloud(dir / "end.ply"); }, ErrorKind::kCorrupt, "unknown line 'end_headerX'");
+  test::writeText(dir / "first.ply", "plyX\nformat ascii 1.0\n" + vertex + "end_header\n1 2 3\n");
+  expectError([&] { loadPointCloud(dir / "first.ply"); }, ErrorKind::kCorrupt, "first line is not 'ply'");
+  // Found by tests/fuzz/fuzz_ply (a timeout): 6e18 vertices without properties take no bytes,
+  // passed the body-size check and kept PCL's parser looping.
+  const std::string hang = test::sourceDir() + "/tests/fuzz/regressions/ply/pcl_hang_element_without_properties.ply";
+  expectError([&] { loadPointCloud(hang); }, ErrorKind::kCorrupt, "element vertex announces 6148914691236517204 records but has no properties");
+  test::writeText(dir / "comments.ply", "ply\nformat ascii 1.0\ncomment made by hand\nobj_info scanner 1\n" + vertex +
+                                            "end_header\n1 2 3\n");
+  EXPECT_EQ(loadPointCloud(dir / "comments.ply").rows(), 1);
+}
+
+TEST(PointCloudIo, DoubleCoordinatesBeyondFloatRangeAreRefused) {
+  // Found by tests/fuzz/fuzz_ply's check that accepted clouds are finite: a finite double
+  // coordinate (4e300) became an infinite float in the returned points.
+  const std::string ply = test::sourceDir() + "/tests/fuzz/regressions/ply/double_beyond_float_range.ply";
+  expectError([&] { loadPointCloud(ply); }, ErrorKind::kCorrupt, "point 1 has a NaN or infinite coordinate, or one beyond float range");
+  const fs::path dir = test::tempDir("pcio-double");
+  test::writeText(dir / "max.pcd", "VERSION 0.7\nFIELDS x y z\nSIZE 8 8 8\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 1\nHEIGHT 1\n"
+                                   "POINTS 1\nDATA ascii\n3.4028234663852886e38 -1 0\n");
+  EXPECT_EQ(loadPointCloud(dir / "max.pcd")(0, 0), std::numeric_limits<float>::max());  // the largest float still fits
 }
 
 TEST(PointCloudIo, TinyFixturesLoad) {

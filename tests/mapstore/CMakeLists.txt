@@ -4,8 +4,6 @@ target_sources(semmap_mapstore_tests PRIVATE
   export_test.cpp
   frame_voxels_test.cpp
   fusion_test.cpp
-  georef_test.cpp
-  json_test.cpp
   regions_test.cpp
   semantic_map_test.cpp
   semantic_octree_test.cpp

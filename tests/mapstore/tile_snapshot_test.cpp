@@ -5,7 +5,7 @@
 #include <random>
 #include <set>
 
-#include "mapstore/georef.hpp"
+#include "pipeline/enu_frame.hpp"
 #include "tests/mapstore/street_scene.hpp"
 #include "tests/mapstore/voxel_frames.hpp"
 
@@ -136,7 +136,7 @@ TEST(TileSnapshot, PatchingAStreetFrameByFrameGivesTheRebuiltRecordsExactly) {
   const test::StreetScene scene(p);
   const VoxelGrid grid(0.1, 12.8);
   const ClassSet& classes = ClassSet::defaultSet();
-  GeoFrame geo(p.origin);
+  EnuFrame geo(p.origin);
   Tile tile(1, {0, 0}, grid);
   auto snap = TileSnapshot::fromTile(tile, classes);
   for (std::size_t i = 0; i < scene.frames(); ++i) {

@@ -2,6 +2,7 @@ semmap_add_test_suite(semmap_pipeline_tests
   SOURCES
     class_set_test.cpp
     camera_test.cpp
+    enu_frame_test.cpp
   LIBS semmap::pipeline)
 
 # perception front: planes, projection, features, vote, labeller

@@ -19,6 +19,7 @@ target_link_libraries(semmap_server_tests PRIVATE nlohmann_json::nlohmann_json)
 target_sources(semmap_server_tests PRIVATE
   ingest_crash_test.cpp
   ingest_resume_test.cpp
+  query_cli_test.cpp
   kitti_fusion_test.cpp
   ${PROJECT_SOURCE_DIR}/tests/mapstore/street_scene.cpp
 )

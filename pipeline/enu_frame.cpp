@@ -1,4 +1,4 @@
-#include "mapstore/georef.hpp"
+#include "pipeline/enu_frame.hpp"
 
 #include <GeographicLib/Geocentric.hpp>
 #include <GeographicLib/LocalCartesian.hpp>
@@ -28,41 +28,41 @@ bool sameOrigin(const GeoPoint& a, const GeoPoint& b) {
 
 }  // namespace
 
-struct GeoFrame::Impl {
+struct EnuFrame::Impl {
   GeographicLib::LocalCartesian local;
   Eigen::Isometry3d T_ecef_enu;
 };
 
-GeoFrame::GeoFrame(const GeoPoint& origin) : origin_(origin) {
+EnuFrame::EnuFrame(const GeoPoint& origin) : origin_(origin) {
   if (!origin.isValid())
     throw Error(ErrorKind::kInvalidArgument, "origin",
                 "not a valid WGS84 position (lat in [-90,90], lon in [-180,180], finite altitude)");
-  impl_ = std::make_unique<Impl>(
+  impl_ = std::make_shared<const Impl>(
       Impl{GeographicLib::LocalCartesian(origin.lat_deg, origin.lon_deg, origin.alt_m), ecefFromEnu(origin)});
 }
 
-GeoFrame::~GeoFrame() = default;
+EnuFrame::~EnuFrame() = default;
 
-Eigen::Vector3d GeoFrame::toEnu(const GeoPoint& p) const {
+Eigen::Vector3d EnuFrame::toEnu(const GeoPoint& p) const {
   Eigen::Vector3d enu;
   impl_->local.Forward(p.lat_deg, p.lon_deg, p.alt_m, enu.x(), enu.y(), enu.z());
   return enu;
 }
 
-GeoPoint GeoFrame::toWgs84(const Eigen::Vector3d& enu) const {
+GeoPoint EnuFrame::toWgs84(const Eigen::Vector3d& enu) const {
   GeoPoint p;
   impl_->local.Reverse(enu.x(), enu.y(), enu.z(), p.lat_deg, p.lon_deg, p.alt_m);
   return p;
 }
 
-Eigen::Isometry3d GeoFrame::T_this_other(const GeoPoint& other_origin) const {
+Eigen::Isometry3d EnuFrame::T_this_other(const GeoPoint& other_origin) const {
   if (!other_origin.isValid())
     throw Error(ErrorKind::kInvalidArgument, "pose.enu_origin", "not a valid WGS84 position");
   if (sameOrigin(other_origin, origin_)) return Eigen::Isometry3d::Identity();
   return impl_->T_ecef_enu.inverse() * ecefFromEnu(other_origin);
 }
 
-Eigen::Isometry3d GeoFrame::T_map_lidar(const Pose& pose) const {
+Eigen::Isometry3d EnuFrame::T_map_lidar(const Pose& pose) const {
   if (!pose.enu_origin) return pose.T_world_lidar;
   return T_this_other(*pose.enu_origin) * pose.T_world_lidar;
 }
