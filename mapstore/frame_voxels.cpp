@@ -208,9 +208,19 @@ FrameVoxels decode(std::span<const std::uint8_t> blob, const std::string& where)
   const auto count = r.get<std::uint32_t>();
   if (!f.sensor_enu.allFinite() || !std::isfinite(f.max_range_m) || r.remaining() != std::size_t(count) * kVoxelBytes)
     throw Error(ErrorKind::kCorrupt, where, "frame record header and size disagree");
+  // Every voxel inside the map's lattice (VoxelGrid), computed without overflow: a damaged
+  // reference voxel must not wrap around into another part of the map.
+  const auto inLattice = [](std::int64_t g, int axis) {
+    const std::int64_t bound = axis < 2 ? VoxelGrid::kMaxXY : VoxelGrid::kMaxZ;
+    return g >= -bound && g <= bound;
+  };
   f.voxels.resize(count);
   for (auto& v : f.voxels) {
-    for (int a = 0; a < 3; ++a) v.index[a] = ref[a] + r.get<std::int16_t>();
+    for (int a = 0; a < 3; ++a) {
+      const std::int64_t g = std::int64_t{ref[a]} + r.get<std::int16_t>();
+      if (!inLattice(g, a)) throw Error(ErrorKind::kCorrupt, where, "frame record holds a voxel outside the map's lattice");
+      v.index[a] = static_cast<int>(g);
+    }
     v.points = r.get<std::uint8_t>();
     for (int i = 0; i < 3; ++i) {
       v.cls[i] = r.get<std::uint8_t>();
@@ -223,6 +233,15 @@ FrameVoxels decode(std::span<const std::uint8_t> blob, const std::string& where)
 std::vector<std::uint64_t> freeVoxels(const FrameVoxels& frame, double resolution_m) {
   std::vector<std::uint64_t> free;
   if (!frame.ray_cast || frame.voxels.empty()) return free;
+  // A ray is as long as the frame's range at most (aggregateScan drops points beyond it): a
+  // stored frame whose sensor or voxels say otherwise is damaged, and its rays, thousands of km
+  // long, would take hours to walk.
+  const double reach = static_cast<double>(frame.max_range_m) + 2.0 * resolution_m;
+  if (!(frame.max_range_m > 0 && frame.max_range_m <= kMaxRayRangeM) || !frame.sensor_enu.allFinite())
+    throw Error(ErrorKind::kCorrupt, "frame record", "ray-cast frame with an impossible range or sensor position");
+  for (const auto& v : frame.voxels)
+    if (((v.index.cast<double>().array() + 0.5).matrix() * resolution_m - frame.sensor_enu).norm() > reach)
+      throw Error(ErrorKind::kCorrupt, "frame record", "ray-cast frame with a voxel beyond its range");
   std::unordered_set<std::uint64_t> occupied;
   occupied.reserve(frame.voxels.size() * 2);
   for (const auto& v : frame.voxels) occupied.insert(VoxelGrid::pack(v.index));

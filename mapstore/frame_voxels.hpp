@@ -39,6 +39,9 @@ struct FrameVoxels {
   std::size_t points_used = 0;                            // not stored: for the caller's statistics
 };
 
+/// The longest ray a frame may cast [m] (free space is cleared along it): far beyond any lidar.
+inline constexpr double kMaxRayRangeM = 1000.0;
+
 struct AggregateOptions {
   double min_range_m = 0.5;   // returns closer than this are the vehicle itself
   double max_range_m = 60.0;  // returns further than this are dropped

@@ -303,6 +303,9 @@ bool SemanticMapImpl::integrate(std::int64_t run_id, const LabelledScan& scan, c
     throw Error(ErrorKind::kNotFound, "run " + std::to_string(run_id), "no such run (call beginRun first)");
   if (!pose.T_world_lidar.matrix().allFinite())
     throw Error(ErrorKind::kInvalidArgument, "pose.T_world_lidar", "not finite");
+  if (options.ray_cast_free_space && !(options.max_range_m > 0 && options.max_range_m <= kMaxRayRangeM))
+    throw Error(ErrorKind::kInvalidArgument, "max_range_m",
+                "must be in (0, " + std::to_string(static_cast<int>(kMaxRayRangeM)) + "] m when casting rays");
   const Eigen::Isometry3d T_map_lidar = geo_->T_map_lidar(pose);
   if (VoxelIndex g; !grid_.indexOf(T_map_lidar.translation(), &g))
     throw Error(ErrorKind::kInvalidArgument, "pose",

@@ -61,7 +61,7 @@ struct MapOptions {
 
 struct IntegrateOptions {
   bool ray_cast_free_space = false;  // clear voxels along each ray (slower; lets movers fade)
-  double max_range_m = 60.0;         // ignore returns further than this
+  double max_range_m = 60.0;         // ignore returns further than this (≤ kMaxRayRangeM with ray casting)
   double min_range_m = 0.5;          // ignore returns closer than this (the vehicle itself)
 };
 

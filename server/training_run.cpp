@@ -252,8 +252,12 @@ bool selectionsOverlap(const DataSelection& a, const DataSelection& b) {
 
 std::string toArgument(const DataSelection& selection) {
   std::string out = selection.path;
-  for (std::size_t i = 0; i < selection.ranges.size(); ++i)
-    out += (i == 0 ? "@" : ",") + std::to_string(selection.ranges[i].first) + ":" + std::to_string(selection.ranges[i].second);
+  for (std::size_t i = 0; i < selection.ranges.size(); ++i) {
+    out += i == 0 ? '@' : ',';
+    out += std::to_string(selection.ranges[i].first);
+    out += ':';
+    out += std::to_string(selection.ranges[i].second);
+  }
   return out;
 }
 

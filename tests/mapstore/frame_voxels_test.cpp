@@ -4,11 +4,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <fstream>
+#include <iterator>
 #include <limits>
 #include <map>
 #include <numeric>
 
 #include "pipeline/error.hpp"
+#include "tests/common/test_data.hpp"
 #include "tests/mapstore/street_scene.hpp"
 
 namespace semmap {
@@ -119,6 +122,29 @@ TEST(FrameVoxels, DecodeRejectsDamagedRecords) {
     EXPECT_EQ(e.where(), "frame 7");
   }
   EXPECT_THROW(decode({}, "empty"), Error);
+}
+
+/// The saved fuzzer finding `name` (tests/fuzz/regressions/frame_voxels/).
+std::vector<std::uint8_t> finding(const std::string& name) {
+  std::ifstream in(test::sourceDir() + "/tests/fuzz/regressions/frame_voxels/" + name, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+TEST(FrameVoxels, DamagedRecordsThatDecodeStillCannotWalkRaysAcrossTheLattice) {
+  // Records whose checksum holds but whose sensor, range or voxel indices are impossible: each
+  // once overflowed an index or walked rays thousands of km long (libFuzzer findings).
+  for (const char* name : {"sensor_far_outside_lattice.smfv", "voxel_16m_voxels_from_sensor.smfv",
+                           "voxel_index_overflows_ray_length.smfv"}) {
+    const auto blob = finding(name);
+    ASSERT_FALSE(blob.empty()) << name;
+    try {
+      const FrameVoxels f = decode(blob, name);
+      (void)freeVoxels(f, 0.1);
+      ADD_FAILURE() << name << " was accepted";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.kind(), ErrorKind::kCorrupt) << name << ": " << e.what();
+    }
+  }
 }
 
 TEST(FrameVoxels, AFlippedByteAnywhereIsAChecksumErrorAndVersionOneRecordsStillRead) {

@@ -340,8 +340,9 @@ TEST(TrainModel, SupplementaryRowsAreMixedIntoRealClassesSoTheDomainIsNoCue) {
   for (const auto& e : mixed.contents().experts)
     if (e.kind == ExpertKind::kAppearance && e.branch == Branch::kGround)
       for (const auto& c : e.classifiers)
-        if (c.target == id("pavement"))
+        if (c.target == id("pavement")) {
           EXPECT_EQ(c.train_positives + c.calib_positives, 400u + 133u) << "a quarter synthetic";
+        }
   o.supplement_mix = 1.0;
   EXPECT_THROW(trainModel(set, o), Error);
 }
@@ -424,7 +425,9 @@ TEST(TrainModel, EachSplitterSideTakesAClassBudgetPerLabelItHolds) {
   EXPECT_EQ(splitter->calib_positives, 30u);       // the hold-out stays one class's
   // The class experts keep one class's budget per target.
   for (const auto& c : report.classifiers)
-    if (c.expert == ExpertKind::kAppearance) EXPECT_EQ(c.classifier.train_positives, 60u) << c.target;
+    if (c.expert == ExpertKind::kAppearance) {
+      EXPECT_EQ(c.classifier.train_positives, 60u) << c.target;
+    }
 }
 
 TEST(TrainModel, RefusesDataWithNothingToLearn) {
