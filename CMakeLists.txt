@@ -43,6 +43,7 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d ximgproc)
 find_package(octomap REQUIRED)
 find_package(SQLite3 REQUIRED)
+find_package(ZLIB REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
@@ -61,13 +62,36 @@ find_package(PCL 1.10 REQUIRED COMPONENTS common io)
 # Warnings for our code only (dependencies come in as SYSTEM includes).
 add_library(semmap_warnings INTERFACE)
 target_compile_options(semmap_warnings INTERFACE -Wall -Wextra -Wpedantic -Wno-deprecated-enum-enum-conversion)
+# GCC 12's AVX-512 intrinsic headers make "undefined" vectors by initialising them from
+# themselves (_mm512_undefined_*), which -Wmaybe-uninitialized reports at every inlined use
+# under -march=native: ~1,000 false positives a build (GCC bug 105593, fixed in GCC 13). Off for
+# that compiler with that flag only, so that a real warning is seen.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13 AND SEMMAP_HAS_MARCH_NATIVE)
+  target_compile_options(semmap_warnings INTERFACE -Wno-maybe-uninitialized)
+endif()
+
+# libFuzzer targets for every reader of outside data (tests/fuzz, run by scripts/fuzz). Every
+# target below is compiled with coverage instrumentation and ASan + UBSan, so a finding inside
+# library code is caught where it happens; only the fuzz executables link libFuzzer's main().
+# Configure a separate tree with SEMMAP_BUILD_TESTS / SEMMAP_BUILD_BENCH off (scripts/fuzz does).
+option(SEMMAP_FUZZ "Build the libFuzzer targets in tests/fuzz (clang only)" OFF)
+if(SEMMAP_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "SEMMAP_FUZZ needs clang (libFuzzer): configure with CC=clang CXX=clang++")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
+endif()
 
 add_subdirectory(pipeline)
-# Enable each folder once it has sources:
 add_subdirectory(drivers)
 add_subdirectory(mapstore)
 add_subdirectory(api)
-add_subdirectory(server)
+if(SEMMAP_FUZZ)
+  add_subdirectory(tests/fuzz)  # server/'s executables are not fuzzed: not built in this tree
+else()
+  add_subdirectory(server)
+endif()
 
 if(SEMMAP_BUILD_TESTS)
   find_package(GTest REQUIRED)

@@ -5,7 +5,7 @@ add_library(semmap::pipeline ALIAS semmap_pipeline)
 target_include_directories(semmap_pipeline PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(semmap_pipeline
   PUBLIC Eigen3::Eigen opencv_core opencv_imgproc
-  PRIVATE opencv_ximgproc opencv_features2d semmap_libsvm PkgConfig::GEOGRAPHICLIB Threads::Threads semmap_warnings)
+  PRIVATE opencv_ximgproc opencv_features2d semmap_libsvm PkgConfig::GEOGRAPHICLIB ZLIB::ZLIB Threads::Threads semmap_warnings)
 
 # core types
 target_sources(semmap_pipeline PRIVATE

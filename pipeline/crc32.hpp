@@ -1,5 +1,6 @@
 #pragma once
-// CRC-32 as used by PNG, zlib and semmap logs (IEEE 802.3, reflected polynomial 0xEDB88320).
+// CRC-32 as used by PNG, zlib and semmap logs (IEEE 802.3, reflected polynomial 0xEDB88320),
+// computed by zlib.
 #include <cstdint>
 #include <span>
 #include <string_view>

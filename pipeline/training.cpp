@@ -316,15 +316,10 @@ std::vector<LabelledRows> extractTrainingRows(const Frame& frame, const SampleEx
 // ---- TrainingSet -----------------------------------------------------------------------------
 
 TrainingSet::TrainingSet(const ClassSet& classes, const TrainingSetOptions& options)
-    : classes_(classes), options_(options), rng_state_(0x9E3779B97F4A7C15ull ^ options.seed) {}
+    : classes_(classes), options_(options), rng_(kSplitMixGamma ^ options.seed) {}
 
-std::uint64_t TrainingSet::nextRandom() {
-  // splitmix64: small, fast and identical on every platform (reservoirs must be reproducible).
-  std::uint64_t z = (rng_state_ += 0x9E3779B97F4A7C15ull);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
+// Reservoirs must be reproducible on every platform: SplitMix64.
+std::uint64_t TrainingSet::nextRandom() { return rng_.next(); }
 
 void TrainingSet::add(const LabelledRows& rows, bool supplementary) {
   assert(rows.full.cols() == feature_col::kFullDims && static_cast<std::size_t>(rows.full.rows()) == rows.labels.size());

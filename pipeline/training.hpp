@@ -20,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/splitmix64.hpp"
 #include "pipeline/frame.hpp"
 #include "pipeline/ground_split.hpp"
 #include "pipeline/labeller_options.hpp"
@@ -172,7 +173,7 @@ class TrainingSet {
   TrainingSetOptions options_;
   std::map<Key, Reservoir> reservoirs_;
   GroundData ground_[2];  // regular, supplementary
-  std::uint64_t rng_state_;
+  SplitMix64 rng_;
   std::uint64_t nextRandom();
 };
 

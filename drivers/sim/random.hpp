@@ -6,15 +6,12 @@
 #include <cmath>
 #include <cstdint>
 
+#include "pipeline/splitmix64.hpp"
+
 namespace semmap::sim {
 
-/// SplitMix64 finaliser: a good 64-bit mix, used to hash (seed, stream, index) tuples.
-constexpr std::uint64_t mix64(std::uint64_t z) {
-  z += 0x9E3779B97F4A7C15ull;
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
+/// SplitMix64's mix (pipeline/splitmix64.hpp), used to hash (seed, stream, index) tuples.
+constexpr std::uint64_t mix64(std::uint64_t z) { return splitmix64(z); }
 
 constexpr std::uint64_t hashCombine(std::uint64_t a, std::uint64_t b) { return mix64(a ^ mix64(b)); }
 
@@ -31,11 +28,8 @@ inline double hashUnit(std::uint64_t seed, std::int64_t x, std::int64_t y = 0, s
 class Rng {
  public:
   explicit Rng(std::uint64_t seed) {
-    std::uint64_t z = seed;
-    for (auto& s : s_) {
-      z += 0x9E3779B97F4A7C15ull;
-      s = mix64(z);
-    }
+    SplitMix64 seeder(seed + kSplitMixGamma);  // the reference seeding: mix(seed + k·gamma), k = 1..4
+    for (auto& s : s_) s = seeder.next();
   }
   std::uint64_t next() {
     const std::uint64_t result = rotl(s_[1] * 5, 7) * 9;

@@ -1,3 +1,4 @@
+#include "pipeline/splitmix64.hpp"
 #include "pipeline/calib/laser_target.hpp"
 
 #include <Eigen/Eigenvalues>
@@ -16,19 +17,7 @@ namespace {
 constexpr double kDegToRad = M_PI / 180.0;
 constexpr int kNoPlane = -1;
 
-/// splitmix64: a small, fully specified generator so that results do not depend on the
-/// standard library's distributions.
-struct Rng {
-  std::uint64_t state;
-  explicit Rng(std::uint64_t seed) : state(seed) {}
-  std::uint64_t next() {
-    std::uint64_t z = (state += 0x9E3779B97F4A7C15ULL);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
-    return z ^ (z >> 31);
-  }
-  std::size_t below(std::size_t n) { return static_cast<std::size_t>(next() % n); }
-};
+using Rng = SplitMix64;  // results must not depend on the standard library's distributions
 
 Eigen::Vector3d pointAt(const PointMatrix& p, std::uint32_t row) {
   return {double(p(row, 0)), double(p(row, 1)), double(p(row, 2))};

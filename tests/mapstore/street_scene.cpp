@@ -4,20 +4,15 @@
 #include <cmath>
 #include <limits>
 
+#include "pipeline/splitmix64.hpp"
+
 namespace semmap::test {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr ClassId kTarmac{0}, kPavement{1}, kBrick{4}, kConcrete{6}, kFoliage{8}, kVehicle{9};
 
-/// SplitMix64: a tiny, portable deterministic generator.
-std::uint64_t mix(std::uint64_t x) {
-  x += 0x9e3779b97f4a7c15ull;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ull;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebull;
-  return x ^ (x >> 31);
-}
-double uniform(std::uint64_t& state) { return double((state = mix(state)) >> 11) / double(1ull << 53); }
+double uniform(std::uint64_t& state) { return double((state = splitmix64(state)) >> 11) / double(1ull << 53); }
 double gaussian(std::uint64_t& state) {
   const double u1 = std::max(uniform(state), 1e-12), u2 = uniform(state);
   return std::sqrt(-2.0 * std::log(u1)) * std::cos(2 * kPi * u2);
@@ -78,7 +73,7 @@ SyntheticFrame StreetScene::frame(std::size_t i) const {
   f.pose.source = "synthetic";
   f.pose.enu_origin = params_.origin;
   std::vector<Eigen::Vector4f> pts;
-  std::uint64_t rng = mix(params_.seed * 1000003ull + i);
+  std::uint64_t rng = splitmix64(params_.seed * 1000003ull + i);
   const Eigen::Matrix3d R = f.pose.T_world_lidar.linear();
   const int columns = static_cast<int>(std::round(360.0 / params_.azimuth_step_deg));
   for (int b = 0; b < params_.beams; ++b) {
@@ -125,16 +120,16 @@ LabelledScan noisyScan(const PointMatrix& points_lidar, const std::vector<ClassI
   scan.class_id.resize(n);
   scan.source_index.resize(n);
   scan.segment_id.assign(n, -1);
-  std::uint64_t rng = mix(seed * 1000003ull + frame_index * 7 + 1);
+  std::uint64_t rng = splitmix64(seed * 1000003ull + frame_index * 7 + 1);
   for (std::size_t k = 0; k < n; ++k) {
     const auto row = static_cast<Eigen::Index>(k);
     scan.points_lidar.row(row) = points_lidar.row(rows[k]);
     scan.source_index[k] = static_cast<std::uint32_t>(rows[k]);
     // Errors come in patches: one decision per (frame, 2 m cell, true class).
     const Eigen::Vector3d w = T_world_lidar * points_lidar.row(rows[k]).head<3>().transpose().cast<double>();
-    std::uint64_t patch = mix(seed ^ mix(frame_index * 7919 + leaf_truth[k].value) ^
-                              mix(std::uint64_t(std::floor(w.x() / 2) + 1e6) * 31 + std::uint64_t(std::floor(w.y() / 2) + 1e6)) ^
-                              mix(std::uint64_t(std::floor(w.z() / 2) + 1e6)));
+    std::uint64_t patch = splitmix64(seed ^ splitmix64(frame_index * 7919 + leaf_truth[k].value) ^
+                              splitmix64(std::uint64_t(std::floor(w.x() / 2) + 1e6) * 31 + std::uint64_t(std::floor(w.y() / 2) + 1e6)) ^
+                              splitmix64(std::uint64_t(std::floor(w.z() / 2) + 1e6)));
     // A calibrated classifier: the patch's confidence p is drawn around 1 − error rate and the
     // patch is right with probability p (Platt scaling makes confidences mean this).
     const double spread = std::min(0.5, 2.0 * patch_error_rate);
