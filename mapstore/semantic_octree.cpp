@@ -95,6 +95,9 @@ bool readNodes(SemanticOcTree& tree, SemanticOcTreeNode* node, unsigned depth, s
   s.read(&children, 1);
   if (!s) return *why = "tree data ends early", false;
   if (!std::isfinite(node->getLogOdds())) return *why = "a node's occupancy is not finite", false;
+  // A fused belief is normalised: an observed node has a most probable class (deficit 0).
+  if (node->belief().observed() && node->belief().best().isIgnored())
+    return *why = "an observed node without a most probable class", false;
   const auto bits = static_cast<unsigned char>(children);
   if (bits != 0 && depth == tree.getTreeDepth()) return *why = "nodes nested deeper than the tree depth", false;
   for (unsigned i = 0; i < 8; ++i)

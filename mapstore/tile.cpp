@@ -150,7 +150,7 @@ std::vector<std::uint8_t> Tile::statsBlob(const std::vector<std::int64_t>& count
 
 std::vector<std::int64_t> Tile::parseStats(std::span<const std::uint8_t> blob) {
   std::vector<std::int64_t> counts(blob.size() / 8);
-  std::memcpy(counts.data(), blob.data(), counts.size() * 8);
+  if (!counts.empty()) std::memcpy(counts.data(), blob.data(), counts.size() * 8);
   return counts;
 }
 

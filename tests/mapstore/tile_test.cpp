@@ -2,7 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <fstream>
+#include <iterator>
+
 #include "pipeline/error.hpp"
+#include "tests/common/test_data.hpp"
 #include "tests/mapstore/voxel_frames.hpp"
 
 namespace semmap {
@@ -64,6 +68,33 @@ TEST(Tile, ReportsEveryVoxelItChangesOnce) {
   t.apply(FrameVoxels{}, free, FusionParams{}, 10, 2, &changed);
   ASSERT_EQ(changed.size(), 1u);  // (9,9,9) was never labelled: not a change queries can see
   EXPECT_EQ(changed[0].index, VoxelIndex(1, 1, 0));
+}
+
+/// The saved fuzzer finding `file` (tests/fuzz/regressions/).
+std::vector<std::uint8_t> finding(const std::string& file) {
+  std::ifstream in(test::sourceDir() + "/tests/fuzz/regressions/" + file, std::ios::binary);
+  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+}
+
+TEST(Tile, AStoredNodeObservedWithoutAMostProbableClassIsDamage) {
+  // Length and hash valid, the node's belief not normalised (libFuzzer finding): its class
+  // index 255 once reached a shift by 255 when the tile's snapshot was built.
+  const auto blob = finding("tile/observed_node_without_a_class.smtb");
+  ASSERT_FALSE(blob.empty());
+  const VoxelGrid grid(0.1, 64.0);
+  Tile tile(1, {0, 0}, grid);
+  try {
+    tile.restore(blob, "tile (0,0)");
+    FAIL() << "accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::kCorrupt);
+    EXPECT_NE(std::string(e.what()).find("without a most probable class"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Tile, StatsOfAnEmptyBlobAreEmpty) {
+  EXPECT_TRUE(Tile::parseStats(finding("tile_stats/empty_stats_blob")).empty());
+  EXPECT_TRUE(Tile::parseStats({}).empty());
 }
 
 TEST(Tile, RejectsTreesOfAnOlderFormat) {
