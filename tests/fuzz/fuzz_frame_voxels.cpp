@@ -5,8 +5,8 @@
 // Records of version 2 end with a CRC-32 of the bytes before it, so each input is decoded
 // twice: as it is, and with that CRC recomputed, so that mutated records reach the decoder.
 //
-// Findings here are in mapstore/: report them, with the input saved under
-// tests/fuzz/regressions/frame_voxels/.
+// A finding is a mapstore/ bug: once fixed, its input
+// goes under tests/fuzz/regressions/frame_voxels/ with a test in tests/mapstore/.
 #include <cstddef>
 #include <cstdint>
 #include <cstring>

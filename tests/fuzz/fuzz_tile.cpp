@@ -4,8 +4,8 @@
 //
 // A tree blob carries its payload's length and FNV-1a hash, so each input is restored twice:
 // as it is, and with length and hash rewritten to match, so that mutated trees reach the
-// OctoMap node reader. Findings here are in mapstore/: report them, with the input saved under
-// tests/fuzz/regressions/tile/.
+// OctoMap node reader. A finding is a mapstore/ bug: once fixed, its input
+// goes under tests/fuzz/regressions/tile/ with a test in tests/mapstore/.
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>

@@ -1,8 +1,8 @@
 // Fuzz target: stored tile statistics, the `tiles.stats` blobs of a map (mapstore/tile.hpp
 // Tile::parseStats): counts of labelled voxels per class node, read back for map info and
 // exports. Its own target so that a finding here does not stop fuzz_tile's tree reader.
-// Findings here are in mapstore/: report them, with the input saved under
-// tests/fuzz/regressions/tile_stats/.
+// A finding is a mapstore/ bug: once fixed, its input
+// goes under tests/fuzz/regressions/tile_stats/ with a test in tests/mapstore/.
 #include <cstddef>
 #include <cstdint>
 #include <vector>
