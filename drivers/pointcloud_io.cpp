@@ -96,8 +96,10 @@ PointMatrix toPointMatrix(const pcl::PCLPointCloud2& cloud, const std::string& w
   const pcl::PCLPointField* fi = findField(cloud, {"intensity", "reflectance", "i"});
   for (const auto* f : {fx, fy, fz, fi})
     if (f) checkField(cloud, *f, where);
+  // width × height comes from the header (a PLY camera element's viewport sets them): checked
+  // against the bytes read, by division, so that no product can overflow past the check.
   const std::size_t n = static_cast<std::size_t>(cloud.width) * cloud.height;
-  if (cloud.data.size() < n * cloud.point_step)
+  if (cloud.point_step == 0 || n > cloud.data.size() / cloud.point_step)
     throw Error(ErrorKind::kCorrupt, where, "point data shorter than its header announces (truncated)");
 
   PointMatrix points(static_cast<Eigen::Index>(n), 4);

@@ -145,6 +145,14 @@ TEST(PointCloudIo, PlyHeadersThatPclWouldReadDifferentlyAreRefused) {
   EXPECT_EQ(loadPointCloud(dir / "comments.ply").rows(), 1);
 }
 
+TEST(PointCloudIo, APointCountWhoseSizeOverflowsIsRefusedBeforeAllocating) {
+  // Found by tests/fuzz/fuzz_ply (std::bad_alloc): a camera element's viewport sets the cloud's
+  // width x height in PCL, and their product times the point size overflowed past the
+  // "data shorter than announced" check.
+  const std::string ply = test::sourceDir() + "/tests/fuzz/regressions/ply/camera_viewport_overflows_point_count.ply";
+  expectError([&] { loadPointCloud(ply); }, ErrorKind::kCorrupt, "point data shorter than its header announces");
+}
+
 TEST(PointCloudIo, DoubleCoordinatesBeyondFloatRangeAreRefused) {
   // Found by tests/fuzz/fuzz_ply's check that accepted clouds are finite: a finite double
   // coordinate (4e300) became an infinite float in the returned points.
