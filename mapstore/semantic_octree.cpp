@@ -89,6 +89,8 @@ SemanticOcTreeNode* SemanticOcTree::integrateMiss(const octomap::OcTreeKey& key)
 
 namespace {
 
+constexpr unsigned kMaxLabelledSpanLevels = 4;
+
 bool readNodes(SemanticOcTree& tree, SemanticOcTreeNode* node, unsigned depth, std::istream& s, std::string* why) {
   node->readData(s);
   char children = 0;
@@ -100,6 +102,11 @@ bool readNodes(SemanticOcTree& tree, SemanticOcTreeNode* node, unsigned depth, s
     return *why = "an observed node without a most probable class", false;
   const auto bits = static_cast<unsigned char>(children);
   if (bits != 0 && depth == tree.getTreeDepth()) return *why = "nodes nested deeper than the tree depth", false;
+  // Pruning merges identical children; lidar sees surfaces, so a labelled block merges a few
+  // levels at most. A labelled leaf spanning more than kMaxLabelledSpanLevels levels (16 voxels
+  // a side) is damage, and would make every reader visit billions of voxels.
+  if (bits == 0 && node->belief().observed() && depth + kMaxLabelledSpanLevels < tree.getTreeDepth())
+    return *why = "a labelled node spans more than 16 voxels a side", false;
   for (unsigned i = 0; i < 8; ++i)
     if (bits & (1u << i))
       if (!readNodes(tree, tree.createNodeChild(node, i), depth + 1, s, why)) return false;

@@ -92,6 +92,22 @@ TEST(Tile, AStoredNodeObservedWithoutAMostProbableClassIsDamage) {
   }
 }
 
+TEST(Tile, AStoredLabelledNodeSpanningMoreThanSixteenVoxelsIsDamage) {
+  // A pruned labelled node near the root (libFuzzer timeout): every reader of the tile visited
+  // each of the billions of voxels it stands for.
+  const auto blob = finding("tile/labelled_node_spanning_the_tile.smtb");
+  ASSERT_FALSE(blob.empty());
+  const VoxelGrid grid(0.1, 64.0);
+  Tile tile(1, {0, 0}, grid);
+  try {
+    tile.restore(blob, "tile (0,0)");
+    FAIL() << "accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::kCorrupt);
+    EXPECT_NE(std::string(e.what()).find("spans more than 16 voxels"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Tile, StatsOfAnEmptyBlobAreEmpty) {
   EXPECT_TRUE(Tile::parseStats(finding("tile_stats/empty_stats_blob")).empty());
   EXPECT_TRUE(Tile::parseStats({}).empty());
