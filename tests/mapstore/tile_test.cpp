@@ -76,36 +76,31 @@ std::vector<std::uint8_t> finding(const std::string& file) {
   return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
 }
 
-TEST(Tile, AStoredNodeObservedWithoutAMostProbableClassIsDamage) {
-  // Length and hash valid, the node's belief not normalised (libFuzzer finding): its class
-  // index 255 once reached a shift by 255 when the tile's snapshot was built.
-  const auto blob = finding("tile/observed_node_without_a_class.smtb");
-  ASSERT_FALSE(blob.empty());
+/// Restoring the saved finding `file` is refused as damage, with `message` in the error.
+void expectDamagedTree(const std::string& file, const std::string& message) {
+  const auto blob = finding(file);
+  ASSERT_FALSE(blob.empty()) << file;
   const VoxelGrid grid(0.1, 64.0);
   Tile tile(1, {0, 0}, grid);
   try {
     tile.restore(blob, "tile (0,0)");
-    FAIL() << "accepted";
+    FAIL() << file << " accepted";
   } catch (const Error& e) {
     EXPECT_EQ(e.kind(), ErrorKind::kCorrupt);
-    EXPECT_NE(std::string(e.what()).find("without a most probable class"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(message), std::string::npos) << e.what();
   }
+}
+
+TEST(Tile, AStoredNodeObservedWithoutAMostProbableClassIsDamage) {
+  // Length and hash valid, the node's belief not normalised (libFuzzer finding): its class
+  // index 255 once reached a shift by 255 when the tile's snapshot was built.
+  expectDamagedTree("tile/observed_node_without_a_class.smtb", "without a most probable class");
 }
 
 TEST(Tile, AStoredLabelledNodeSpanningMoreThanSixteenVoxelsIsDamage) {
   // A pruned labelled node near the root (libFuzzer timeout): every reader of the tile visited
   // each of the billions of voxels it stands for.
-  const auto blob = finding("tile/labelled_node_spanning_the_tile.smtb");
-  ASSERT_FALSE(blob.empty());
-  const VoxelGrid grid(0.1, 64.0);
-  Tile tile(1, {0, 0}, grid);
-  try {
-    tile.restore(blob, "tile (0,0)");
-    FAIL() << "accepted";
-  } catch (const Error& e) {
-    EXPECT_EQ(e.kind(), ErrorKind::kCorrupt);
-    EXPECT_NE(std::string(e.what()).find("spans more than 16 voxels"), std::string::npos) << e.what();
-  }
+  expectDamagedTree("tile/labelled_node_spanning_the_tile.smtb", "spans more than 16 voxels");
 }
 
 TEST(Tile, StatsOfAnEmptyBlobAreEmpty) {
